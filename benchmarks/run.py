@@ -555,38 +555,22 @@ def section_threads(args: argparse.Namespace) -> list[Row]:
     return rows
 
 
-def compiled_hk_loop() -> Any:
-    """grainflow's own HK tendency and check inside a compiled SSPRK2 loop (no Python per step).
+def python_loop_run(scenario: Any) -> tuple[int, float]:
+    """``(steps, seconds)`` of a run with every step in the stepper's Python loop.
 
-    Not part of grainflow: it shows what the kernels reach once the step loop is compiled.
+    ``Control(compiled=False)``: the loop that time-dependent sources and 2-D tables use; for
+    a 1-D continuum model it is what the compiled loop saves.
     """
-    from numba import njit
+    import dataclasses
 
-    from grainflow.kernels import checks, continuum1d
+    from grainflow import stepping
+    from grainflow.simulation import prepare
 
-    @njit
-    def loop(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, beta: float,
-             gamma: float, dt: float, steps: int, work: np.ndarray, info: np.ndarray,
-             max_bound: float, tol: float, enforce: int) -> int:
-        du, dv, u1, v1, u2, v2 = work[0], work[1], work[2], work[3], work[4], work[5]
-        m = u.shape[0]
-        for _ in range(steps):
-            continuum1d.hk_tendency(u, v, f, dx, alpha, beta, gamma, du, dv)
-            for i in range(m):
-                u1[i] = u[i] + dt * du[i]
-                v1[i] = v[i] + dt * dv[i]
-            continuum1d.hk_tendency(u1, v1, f, dx, alpha, beta, gamma, du, dv)
-            for i in range(m):
-                u2[i] = 0.5 * (u[i] + u1[i] + dt * du[i])
-                v2[i] = 0.5 * (v[i] + v1[i] + dt * dv[i])
-            code = checks.check_1d(u, v, u2, v2, dx, alpha, max_bound, tol, enforce, info)
-            if code != 0:
-                return code
-            u[:] = u2
-            v[:] = v2
-        return 0
-
-    return loop
+    model, state, control = prepare(scenario)
+    control = dataclasses.replace(control, compiled=False)
+    start = time.perf_counter()
+    stepping.evolve(model, state, scenario.source(), scenario.grid, control, lambda s: None)
+    return state.steps, time.perf_counter() - start
 
 
 # --- section: hk -----------------------------------------------------------------------------
@@ -645,22 +629,9 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
     p_rate = steps * nodes / best["pp"] / 1e6
     solve_wall, _ = pypde_hk.solve(n, u0, v0, dt, steps, source=src)
     compile_s = solve_wall - best["pp"]
-    # the same kernels in a compiled loop: what a compiled stepper would reach
-    loop = compiled_hk_loop()
-    work, info = np.zeros((6, nodes)), np.zeros(8)
-    enforce = enforce_bits(model, source_is_zero=False)
-
-    def compiled(count: int) -> None:
-        uc, vc = u0.copy(), v0.copy()
-        code = loop(uc, vc, f, 1.0 / n, 1.0, 1.0, 1.0, dt, count, work, info, 1.0, 1e-12,
-                    enforce)
-        if code:
-            raise SystemExit(f"the compiled HK loop failed a check (code {code})")
-
-    compiled(10)
-    c_best = interleaved({"c": compiled, "pp": pp}, {"c": steps, "pp": steps}, args.repeats)
-    c_rate = steps * nodes / c_best["c"] / 1e6
-    p_rate2 = steps * nodes / c_best["pp"] / 1e6
+    py_steps, py_seconds = python_loop_run(pile_1d(n, "hk", max_steps=steps // 4, t_end=1e3,
+                                                   source=str(src)))
+    py_rate = py_steps * nodes / py_seconds / 1e6
     return [
         row("hk", "grainflow hk (SSPRK2, whole stepper)", str(n), threads=1, steps=g_steps,
             seconds=float(ds.attrs["wall_seconds"]), mcups=g_rate, vs_pypde=g_rate / p_rate,
@@ -671,10 +642,10 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
             note=f"compiled loop, compilation excluded; one solve() costs {compile_s:.1f} s "
                  f"more (it recompiles on every solve); same scheme: differs from grainflow's "
                  f"tendency by {diff:.1e} after 100 steps"),
-        row("hk", "grainflow hk kernels + check in a compiled loop", str(n), threads=1,
-            steps=steps, seconds=c_best["c"], mcups=c_rate, vs_pypde=c_rate / p_rate2,
-            note="not grainflow's stepper: what its kernels reach once the step loop is "
-                 "compiled (py-pde timed beside it again)"),
+        row("hk", "grainflow hk, every step in the Python loop", str(n), threads=1,
+            steps=py_steps, seconds=py_seconds, mcups=py_rate, vs_pypde=py_rate / p_rate,
+            note="Control(compiled=False): what the compiled loop saves; the loop of 2-D "
+                 "tables and time-dependent sources"),
     ]
 
 

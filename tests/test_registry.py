@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from grainflow.grids import Grid1D
+from grainflow.kernels import continuum1d
 from grainflow.models import MODELS
 from grainflow.models.base import GUARANTEES, ContinuumModel, DiscreteModel, Params
 from test_discrete import random_state
@@ -37,6 +38,17 @@ def test_model_contract(name: str, rng: np.random.Generator) -> None:
         du, dv = np.empty_like(u), np.empty_like(v)
         out = model.tendency(u, v, f, du, dv)
         assert np.isfinite(du).all() and np.isfinite(dv).all()
+        if model.kernel_1d is not None:  # the compiled loop's kernels are the model's own
+            code, coef = model.kernel_1d
+            p = model.params
+            du2, dv2 = np.empty_like(u), np.empty_like(v)
+            assert continuum1d.tendency(code, u, v, f, grid.dx, p.alpha, coef, p.gamma, du2,
+                                        dv2) == out
+            np.testing.assert_array_equal(du2, du)
+            np.testing.assert_array_equal(dv2, dv)
+            scratch = np.empty(u.size + 1)
+            assert continuum1d.stable_step(code, u, v, grid.dx, p.alpha, coef, p.gamma,
+                                           scratch) == dt
     assert np.isfinite(out) and out >= 0.0
     np.testing.assert_array_equal(u, u0)
     np.testing.assert_array_equal(v, v0)

@@ -10,6 +10,12 @@ pours, or a full step changes nothing).
 
 Continuum models are advanced by an explicit strong-stability-preserving Runge-Kutta scheme,
 given as data in :data:`SCHEMES` (Shu-Osher form).
+
+A 1-D continuum model (one that names its compiled kernel in ``kernel_1d``) under a source that
+does not change in time is advanced by the same loop compiled, :func:`grainflow.kernels.ssp1d.
+advance`, in stretches of at most :data:`BURST` steps between the points where this loop emits
+frames, reports progress and asks ``should_stop``; it makes the same steps to the last bit.
+``Control(compiled=False)`` keeps every step in Python.
 """
 
 from __future__ import annotations
@@ -22,11 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.kernels import checks
+from grainflow.kernels import checks, ssp1d
 from grainflow.kernels.stages import ssp_stage
 from grainflow.scenario import Source
 
-__all__ = ["SCHEMES", "Control", "Outcome", "RunState", "StepFailure", "evolve"]
+__all__ = ["BURST", "SCHEMES", "Control", "Outcome", "RunState", "StepFailure", "evolve"]
+
+#: Most steps the compiled loop makes before it hands back (progress, Ctrl-C, checkpoints).
+BURST = 2048
 
 #: Explicit SSP Runge-Kutta schemes in Shu-Osher form: stage k is
 #: ``y_k = a * y_0 + b * (y_{k-1} + dt * L(y_{k-1}))`` for each ``(a, b)``.
@@ -76,6 +85,7 @@ class Control:
     max_steps: int | None = None
     max_halvings: int = 40
     scheme: str = "euler"
+    compiled: bool = True  # let 1-D continuum models run in the compiled loop
 
 
 @dataclass
@@ -177,7 +187,7 @@ def evolve(
     tol = 1e-12 * scale
     still = 1e-14 * scale
     u_new, v_new = np.empty_like(state.u), np.empty_like(state.v)
-    info = np.zeros(6)
+    info = np.zeros(8)
     check: Callable[..., int]
     if state.u.ndim == 1:
         check = checks.check_1d
@@ -185,6 +195,12 @@ def evolve(
         check = functools.partial(checks.check_2d, kinds=grid.kinds)  # type: ignore[attr-defined]
     measure = grid.cell_measure  # type: ignore[attr-defined]
     t_last = save[-1]
+
+    kernel = getattr(model, "kernel_1d", None) if state.u.ndim == 1 else None
+    fast = None
+    if kernel is not None and control.compiled and not source.time_dependent:
+        fast = _Compiled(kernel, params, dx, control, state, enforce, tol, still, source,
+                         float(measure), float(grid.interior_sum(source.at(0.0))))  # type: ignore
 
     while True:
         while state.next_save < len(save) and state.t >= save[state.next_save] - 1e-12 * t_last:
@@ -197,6 +213,15 @@ def evolve(
         if should_stop is not None and should_stop(state):
             return Outcome("stopped")
         target = save[state.next_save]
+        if fast is not None:
+            status = fast.run(state, target, 1e-12 * t_last, info)
+            if on_progress is not None:
+                on_progress(state)
+            if status == ssp1d.FAILED:
+                raise _failure(state, grid, int(info[6]), info, state.dt)
+            if status == ssp1d.STATIC:
+                return _static_tail(state, save, on_frame, fast.static_time)
+            continue
         f = source.at(state.t)
         dt_stable = control.cfl * model.stable_step(state.u, state.v)  # type: ignore[attr-defined]
         if control.dt_max is not None:
@@ -216,12 +241,7 @@ def evolve(
             state.rejected += 1
             dt *= 0.5
         else:
-            node = int(info[0])
-            where = grid.describe_node(node) if node >= 0 else "some node"  # type: ignore
-            raise StepFailure(
-                f"no valid step at t={state.t:.6g}: {_MESSAGES[code]} at {where} "
-                f"(value {info[1]:.6g}) even with dt={dt * 2:.3g}"
-            )
+            raise _failure(state, grid, code, info, dt * 2)
         if not source.is_zero:
             state.inflow += dt * measure * float(grid.interior_sum(f))  # type: ignore[attr-defined]
         state.outflow += outflow
@@ -237,9 +257,65 @@ def evolve(
         gone = source.is_zero and vmax <= tol
         frozen = full and info[2] <= still and info[3] <= still
         if gone or frozen:
-            static_time = state.t
-            while state.next_save < len(save):
-                state.t = max(state.t, save[state.next_save])
-                on_frame(state)
-                state.next_save += 1
-            return Outcome("static", static_time=static_time)
+            return _static_tail(state, save, on_frame, state.t)
+
+
+def _failure(state: RunState, grid: Any, code: int, info: np.ndarray, dt: float) -> StepFailure:
+    """The one-line error of a step that no halving made valid (``dt``: the last one tried)."""
+    node = int(info[0])
+    where = grid.describe_node(node) if node >= 0 else "some node"
+    return StepFailure(
+        f"no valid step at t={state.t:.6g}: {_MESSAGES[code]} at {where} "
+        f"(value {info[1]:.6g}) even with dt={dt:.3g}"
+    )
+
+
+def _static_tail(state: RunState, save: tuple[float, ...], on_frame: Callable[[RunState], None],
+                 static_time: float) -> Outcome:
+    """Emit the remaining saved times of a run that reached its static state."""
+    while state.next_save < len(save):
+        state.t = max(state.t, save[state.next_save])
+        on_frame(state)
+        state.next_save += 1
+    return Outcome("static", static_time=static_time)
+
+
+class _Compiled:
+    """Runs stretches of :func:`evolve`'s loop in :func:`grainflow.kernels.ssp1d.advance`."""
+
+    def __init__(self, kernel: tuple[int, float], params: Any, dx: float, control: Control,
+                 state: RunState, enforce: int, tol: float, still: float, source: Source,
+                 measure: float, source_sum: float) -> None:
+        self.code, self.coef = kernel
+        self.params, self.dx, self.control = params, dx, control
+        self.enforce, self.tol, self.still = enforce, tol, still
+        self.f = np.ascontiguousarray(source.at(0.0), dtype=float)
+        self.source_zero = source.is_zero
+        self.measure = measure
+        self.source_sum = source_sum
+        self.stages = np.array(SCHEMES[control.scheme], dtype=float).reshape(-1, 2)
+        self.work = np.empty((6, state.u.shape[0]))
+        self.scratch = np.empty(state.u.shape[0] + 1)
+        self.ledger = np.zeros(7)
+        self.static_time = math.nan
+
+    def run(self, state: RunState, target: float, t_tol: float, info: np.ndarray) -> int:
+        """Advance ``state`` toward ``target``; returns the status of :func:`ssp1d.advance`."""
+        c, p = self.control, self.params
+        limit = state.steps + BURST
+        if c.max_steps is not None:
+            limit = min(limit, c.max_steps)
+        ledger = self.ledger
+        ledger[:6] = (state.t, state.dt, state.steps, state.rejected, state.inflow,
+                      state.outflow)
+        status = int(ssp1d.advance(
+            self.code, state.u, state.v, self.f, self.dx, p.alpha, self.coef, p.gamma,
+            self.stages, target, t_tol, c.cfl, math.inf if c.dt_max is None else c.dt_max,
+            c.max_halvings, limit, state.max_bound, self.tol, self.still, self.enforce,
+            self.source_zero, self.measure, self.source_sum, self.work, self.scratch, info, ledger,
+        ))
+        state.t, state.dt = float(ledger[0]), float(ledger[1])
+        state.steps, state.rejected = int(ledger[2]), int(ledger[3])
+        state.inflow, state.outflow = float(ledger[4]), float(ledger[5])
+        self.static_time = float(ledger[6])
+        return status

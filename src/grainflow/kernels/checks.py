@@ -2,8 +2,9 @@
 
 The stepper calls :func:`check_1d` (:func:`check_2d` on a 2-D table) on every tentative step.
 It returns a code (0 when the step is valid) and fills ``info`` with
-``[node, value, max |du|, max |dv|, max(u+v), max v]``. Round-off negatives of the rolling
-layer (above ``-tol``) are set to zero in place.
+``[node, value, max |du|, max |dv|, max(u+v), max v]`` (in 1-D, ``max(u+v)`` only when
+Property 5.1 is enforced, 0 otherwise). Round-off negatives of the rolling layer (above
+``-tol``) are set to zero in place.
 """
 
 from __future__ import annotations
@@ -50,47 +51,92 @@ def check_1d(
     enforce: int,
     info: np.ndarray,
 ) -> int:
-    """Check a tentative 1-D step; see the module docstring."""
+    """Check a tentative 1-D step; see the module docstring.
+
+    One pass of reductions decides; only a step that fails is walked again
+    (:func:`_locate_1d`) to name the first node and property that fail.
+    """
     n = u.shape[0]
     du_max = 0.0
     dv_max = 0.0
     top = 0.0
     vmax = 0.0
-    slope_bound = alpha * (1.0 + 1e-9) * dx
-    code = 0
-    where = -1
-    value = 0.0
+    low = 0.0  # min(u_new, v_new)
+    drop = -np.inf  # max((u - tol) - u_new): > 0 where u decreased
+    step = 0.0  # max |u_new[i] - u_new[i-1]|
+    finite = 0.0  # stays 0 unless a value is NaN or infinite
+    prev = u_new[0]
     for i in range(n):
+        un = u_new[i]
+        vn = v_new[i]
+        finite += (un - un) + (vn - vn)
+        if vn < 0.0 and vn >= -tol:
+            vn = 0.0
+            v_new[i] = 0.0
+        du_max = max(du_max, abs(un - u[i]))
+        dv_max = max(dv_max, abs(vn - v[i]))
+        vmax = max(vmax, vn)
+        low = min(low, min(un, vn))
+        drop = max(drop, (u[i] - tol) - un)
+        step = max(step, abs(un - prev))
+        prev = un
+    if enforce & ENFORCE_MAX:  # a pass of its own: most steps do not need it
+        for i in range(n):
+            top = max(top, u_new[i] + v_new[i])
+    info[0] = -1
+    info[1] = 0.0
+    info[2] = du_max
+    info[3] = dv_max
+    info[4] = top
+    info[5] = vmax
+    bad = not finite == 0.0
+    bad |= bool(enforce & ENFORCE_NONNEG) and low < -tol
+    bad |= bool(enforce & ENFORCE_MONOTONE) and drop > 0.0
+    bad |= bool(enforce & ENFORCE_MAX) and top > max_bound + tol
+    bad |= bool(enforce & ENFORCE_SLOPE) and step > alpha * (1.0 + 1e-9) * dx + tol
+    if not bad:
+        return OK
+    return _locate_1d(u, u_new, v_new, dx, alpha, max_bound, tol, enforce, info)
+
+
+@njit(cache=True)
+def _locate_1d(
+    u: np.ndarray,
+    u_new: np.ndarray,
+    v_new: np.ndarray,
+    dx: float,
+    alpha: float,
+    max_bound: float,
+    tol: float,
+    enforce: int,
+    info: np.ndarray,
+) -> int:
+    """The first node of a failed 1-D step and what it breaks, into ``info[0:2]``."""
+    slope_bound = alpha * (1.0 + 1e-9) * dx
+    for i in range(u.shape[0]):
         un = u_new[i]
         vn = v_new[i]
         if not (np.isfinite(un) and np.isfinite(vn)):
             info[0] = i
             info[1] = un if not np.isfinite(un) else vn
             return NONFINITE
-        if vn < 0.0 and vn >= -tol:
-            vn = 0.0
-            v_new[i] = 0.0
-        du_max = max(du_max, abs(un - u[i]))
-        dv_max = max(dv_max, abs(vn - v[i]))
-        top = max(top, un + vn)
-        vmax = max(vmax, vn)
-        if code != 0:
-            continue
+    for i in range(u.shape[0]):
+        un = u_new[i]
+        vn = v_new[i]
+        code = OK
         if enforce & ENFORCE_NONNEG and (un < -tol or vn < -tol):
-            code, where, value = NEGATIVE, i, min(un, vn)
+            code, value = NEGATIVE, min(un, vn)
         elif enforce & ENFORCE_MONOTONE and un < u[i] - tol:
-            code, where, value = U_DECREASED, i, un - u[i]
+            code, value = U_DECREASED, un - u[i]
         elif enforce & ENFORCE_MAX and un + vn > max_bound + tol:
-            code, where, value = MAX_HEIGHT, i, un + vn
+            code, value = MAX_HEIGHT, un + vn
         elif enforce & ENFORCE_SLOPE and i > 0 and abs(un - u_new[i - 1]) > slope_bound + tol:
-            code, where, value = SLOPE, i, abs(un - u_new[i - 1]) / dx
-    info[0] = where
-    info[1] = value
-    info[2] = du_max
-    info[3] = dv_max
-    info[4] = top
-    info[5] = vmax
-    return code
+            code, value = SLOPE, abs(un - u_new[i - 1]) / dx
+        if code != OK:
+            info[0] = i
+            info[1] = value
+            return code
+    return OK
 
 
 #: Node kind of a wall in a 2-D table (see :class:`grainflow.grids.Grid2D`).

@@ -1,9 +1,15 @@
 """Compiled 1-D tendencies of the continuum models (BCRE, Hadeler-Kuttler, modified).
 
-Each kernel fills ``du``, ``dv`` with the semi-discrete time derivatives on the nodes
-``x_0 .. x_n`` and returns the outflow *rate* (mass per unit time) over the table's edges. The
-edge nodes ``0`` and ``n`` hold ``u = v = 0``: their derivatives are zero, and the flux that the
-transport sends into them is the outflow. No kernel allocates.
+Each model is written once, as a function of one node and its two neighbours (``_hk_node``,
+``_modified_node``, ``_bcre_node``); :func:`tendency` loops it over the interior, and
+:func:`ssp_stage` fuses it with one stage of the explicit SSP Runge-Kutta schemes that advance
+these models (the stepper's compiled loop, :mod:`grainflow.kernels.ssp1d`, calls it). A model
+is named by its code (:data:`HK`, :data:`MODIFIED`, :data:`BCRE`) and one transport
+coefficient ``coef``: ``beta`` for HK and the modified model, the grain speed ``s`` for BCRE.
+
+The edge nodes ``0`` and ``n`` hold ``u = v = 0``: their derivatives are zero, and the flux that
+the transport sends into them is the outflow, returned as a *rate* (mass per unit time). No
+kernel allocates.
 
 Shared discretisation of the exchange term ``gamma*(alpha - |u_x|)*v`` of (1.2), (1.4), (2.5):
 ``|u_x|`` is the upwind (Godunov, Rouy-Tourin) approximation of the eikonal term,
@@ -21,38 +27,179 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["bcre_tendency", "exchange_rate", "hk_tendency", "modified_tendency", "transport_rate"]
+__all__ = [
+    "BCRE",
+    "HK",
+    "MODIFIED",
+    "bcre_tendency",
+    "exchange_rate",
+    "hk_tendency",
+    "modified_tendency",
+    "ssp_stage",
+    "stable_step",
+    "step_bound",
+    "tendency",
+    "transport_rate",
+]
+
+#: Model codes of the compiled kernels.
+HK, MODIFIED, BCRE = 0, 1, 2
 
 
 @njit(cache=True, inline="always")
-def _godunov_slope(u: np.ndarray, i: int, dx: float) -> float:
-    return max(u[i] - u[i - 1], u[i] - u[i + 1], 0.0) / dx
+def _exchange(ul: float, ui: float, ur: float, vi: float, inv: float, alpha: float,
+              gamma: float) -> float:
+    """``gamma*(alpha - |u_x|_i)*v_i`` with the Godunov slope."""
+    s = max(ui - ul, ui - ur, 0.0)
+    return gamma * (alpha - s * inv) * vi
+
+
+@njit(cache=True, inline="always")
+def _hk_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, fi: float,
+             inv: float, alpha: float, beta: float, gamma: float) -> tuple[float, float]:
+    """(1.4), (1.3) at one node: ``dv = -(q_{i+1/2} - q_{i-1/2})/dx - du + f``.
+
+    Flux through ``i+1/2``: ``q = -beta*(u_{i+1} - u_i)/dx * v_up``, ``v_up`` on the higher
+    side, so ``-(q_{i+1/2} - q_{i-1/2})/dx = beta/dx^2 * (h_{i+1/2} - h_{i-1/2})`` with
+    ``h = (u_{i+1} - u_i)*v_up``; both nodes of an interface compute the same ``h``.
+    """
+    du = _exchange(ul, ui, ur, vi, inv, alpha, gamma)
+    gr = ur - ui
+    gl = ui - ul
+    hr = gr * vr if gr > 0.0 else gr * vi
+    hl = gl * vi if gl > 0.0 else gl * vl
+    return du, (hr - hl) * (beta * inv * inv) - du + fi
+
+
+@njit(cache=True, inline="always")
+def _modified_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, fi: float,
+                   inv: float, alpha: float, beta: float, gamma: float) -> tuple[float, float]:
+    """(2.5), (2.4) at one node.
+
+    ``dv = beta/dx^2 * sum_nb max(u_nb - u_i, 0)*(v_nb - v_i) - du + f``.
+    """
+    du = _exchange(ul, ui, ur, vi, inv, alpha, gamma)
+    al = ul - ui
+    ar = ur - ui
+    acc = (al * (vl - vi) if al > 0.0 else 0.0) + (ar * (vr - vi) if ar > 0.0 else 0.0)
+    return du, acc * (beta * inv * inv) - du + fi
+
+
+@njit(cache=True, inline="always")
+def _bcre_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, fi: float,
+               inv: float, alpha: float, s: float, gamma: float) -> tuple[float, float]:
+    """(1.2), (1.1) at one node: ``dv = s*(v_{i+1} - v_i)/dx - du + f`` (upwind from the right)."""
+    du = _exchange(ul, ui, ur, vi, inv, alpha, gamma)
+    return du, (vr - vi) * (s * inv) - du + fi
+
+
+@njit(cache=True, inline="always")
+def _node(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, i: int, inv: float,
+          alpha: float, coef: float, gamma: float) -> tuple[float, float]:
+    """``(du_i, dv_i)`` of the model with code ``model`` at the interior node ``i``."""
+    # the loads stay in the calls: unpacked into locals first, the loops run 20 % slower
+    if model == HK:
+        return _hk_node(u[i - 1], u[i], u[i + 1], v[i - 1], v[i], v[i + 1], f[i], inv, alpha,
+                        coef, gamma)
+    if model == MODIFIED:
+        return _modified_node(u[i - 1], u[i], u[i + 1], v[i - 1], v[i], v[i + 1], f[i], inv,
+                              alpha, coef, gamma)
+    return _bcre_node(u[i - 1], u[i], u[i + 1], v[i - 1], v[i], v[i + 1], f[i], inv, alpha,
+                      coef, gamma)
 
 
 @njit(cache=True)
-def exchange_rate(
-    u: np.ndarray, v: np.ndarray, dx: float, alpha: float, gamma: float, du: np.ndarray
-) -> None:
+def edge_outflow(model: int, u: np.ndarray, v: np.ndarray, dx: float, coef: float) -> float:
+    """The rate at which the transport sends matter into the edge nodes (off the table).
+
+    HK: ``q_{n-1/2} - q_{1/2}``, the flux form's edge fluxes (nothing enters from an edge:
+    its ``v`` is zero). Modified: ``beta*max(u_1 - u_0, 0)/dx*v_1`` and its mirror. BCRE:
+    ``s*v_1`` over the left edge.
+    """
+    n = u.shape[0] - 1
+    if model == BCRE:
+        return coef * v[1]
+    if model == HK:
+        gl = u[1] - u[0]
+        hl = gl * v[1] if gl > 0.0 else gl * v[0]
+        gr = u[n] - u[n - 1]
+        hr = gr * v[n] if gr > 0.0 else gr * v[n - 1]
+        return (hl - hr) * (coef / dx)
+    out = 0.0
+    if u[1] > u[0]:
+        out += (u[1] - u[0]) * v[1]
+    if u[n - 1] > u[n]:
+        out += (u[n - 1] - u[n]) * v[n - 1]
+    return coef * out / dx
+
+
+@njit(cache=True)
+def tendency(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
+             coef: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
+    """Fill ``du``, ``dv`` with the model's semi-discrete derivatives; return the outflow rate."""
+    # a constant code compiles a loop for that model alone: a code known only at run time
+    # leaves the choice inside the loop, several times slower
+    if model == HK:
+        return _tendency(HK, u, v, f, dx, alpha, coef, gamma, du, dv)
+    if model == MODIFIED:
+        return _tendency(MODIFIED, u, v, f, dx, alpha, coef, gamma, du, dv)
+    return _tendency(BCRE, u, v, f, dx, alpha, coef, gamma, du, dv)
+
+
+@njit(cache=True)
+def _tendency(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
+              coef: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
+    n = u.shape[0] - 1
+    inv = 1.0 / dx
+    du[0] = du[n] = dv[0] = dv[n] = 0.0
+    for i in range(1, n):
+        du[i], dv[i] = _node(model, u, v, f, i, inv, alpha, coef, gamma)
+    return edge_outflow(model, u, v, dx, coef)
+
+
+@njit(cache=True)
+def ssp_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray,
+              cu: np.ndarray, cv: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
+              gamma: float, u_out: np.ndarray, v_out: np.ndarray) -> float:
+    """One SSP stage ``y_out = a*y0 + b*(y + dt*L(y))`` with ``L`` the model's tendency at ``y``.
+
+    The same arithmetic as :func:`tendency` followed by
+    :func:`grainflow.kernels.stages.ssp_stage`, in one pass; ``u_out``, ``v_out`` must not be
+    ``cu``, ``cv``. Returns the outflow rate of ``y``. Called with a constant ``model`` (see
+    :func:`tendency`).
+    """
+    n = cu.shape[0] - 1
+    inv = 1.0 / dx
+    for i in (0, n):
+        u_out[i] = a * u0[i] + b * (cu[i] + dt * 0.0)
+        v_out[i] = a * v0[i] + b * (cv[i] + dt * 0.0)
+    if a == 0.0 and b == 1.0:  # forward Euler: the same values without the convex combination
+        for i in range(1, n):
+            du, dv = _node(model, cu, cv, f, i, inv, alpha, coef, gamma)
+            u_out[i] = cu[i] + dt * du
+            v_out[i] = cv[i] + dt * dv
+    else:
+        for i in range(1, n):
+            du, dv = _node(model, cu, cv, f, i, inv, alpha, coef, gamma)
+            u_out[i] = a * u0[i] + b * (cu[i] + dt * du)
+            v_out[i] = a * v0[i] + b * (cv[i] + dt * dv)
+    return edge_outflow(model, cu, cv, dx, coef)
+
+
+@njit(cache=True)
+def exchange_rate(u: np.ndarray, v: np.ndarray, dx: float, alpha: float, gamma: float,
+                  du: np.ndarray) -> None:
     """``du_i = gamma*(alpha - |u_x|_i)*v_i`` on interior nodes, ``0`` at the edges."""
     n = u.shape[0] - 1
-    du[0] = 0.0
-    du[n] = 0.0
+    inv = 1.0 / dx
+    du[0] = du[n] = 0.0
     for i in range(1, n):
-        du[i] = gamma * (alpha - _godunov_slope(u, i, dx)) * v[i]
+        du[i] = _exchange(u[i - 1], u[i], u[i + 1], v[i], inv, alpha, gamma)
 
 
 @njit(cache=True)
-def hk_tendency(
-    u: np.ndarray,
-    v: np.ndarray,
-    f: np.ndarray,
-    dx: float,
-    alpha: float,
-    beta: float,
-    gamma: float,
-    du: np.ndarray,
-    dv: np.ndarray,
-) -> float:
+def hk_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
+                beta: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
     """Hadeler-Kuttler (1.3)-(1.4), finite-volume upwind form of ``beta*(v*u_x)_x``.
 
     The mass flux through the interface ``i+1/2`` is ``q = -beta*g*v_up`` with
@@ -62,35 +209,12 @@ def hk_tendency(
     would enter, so nothing ever enters; the returned outflow rate is
     ``q_{n-1/2} - q_{1/2} >= 0``.
     """
-    n = u.shape[0] - 1
-    exchange_rate(u, v, dx, alpha, gamma, du)
-    dv[0] = 0.0
-    dv[n] = 0.0
-    inv = 1.0 / dx
-    # flux through the left edge interface 1/2
-    g = (u[1] - u[0]) * inv
-    q_prev = -beta * (g * v[1] if g > 0.0 else g * v[0])
-    q_first = q_prev
-    for i in range(1, n):
-        g = (u[i + 1] - u[i]) * inv
-        q = -beta * (g * v[i + 1] if g > 0.0 else g * v[i])
-        dv[i] = -(q - q_prev) * inv - du[i] + f[i]
-        q_prev = q
-    return q_prev - q_first
+    return tendency(HK, u, v, f, dx, alpha, beta, gamma, du, dv)
 
 
 @njit(cache=True)
-def modified_tendency(
-    u: np.ndarray,
-    v: np.ndarray,
-    f: np.ndarray,
-    dx: float,
-    alpha: float,
-    beta: float,
-    gamma: float,
-    du: np.ndarray,
-    dv: np.ndarray,
-) -> float:
+def modified_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
+                      beta: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
     """Modified model (2.4)-(2.5): upwind advective form of ``beta*v_x*u_x``.
 
     ``dv_i = beta/dx^2 * sum_{nb} max(u_nb - u_i, 0)*(v_nb - v_i) - du_i + f_i``: each
@@ -101,54 +225,34 @@ def modified_tendency(
     edge interfaces; the advective form does not conserve mass in the interior (the dropped
     term ``beta*v*u_xx`` is exactly its mass defect), so ``ledger_error`` is not zero.
     """
-    n = u.shape[0] - 1
-    exchange_rate(u, v, dx, alpha, gamma, du)
-    dv[0] = 0.0
-    dv[n] = 0.0
-    c = beta / (dx * dx)
-    for i in range(1, n):
-        acc = 0.0
-        a = u[i - 1] - u[i]
-        if a > 0.0:
-            acc += a * (v[i - 1] - v[i])
-        a = u[i + 1] - u[i]
-        if a > 0.0:
-            acc += a * (v[i + 1] - v[i])
-        dv[i] = c * acc - du[i] + f[i]
-    out = 0.0
-    if u[1] > u[0]:
-        out += (u[1] - u[0]) * v[1]
-    if u[n - 1] > u[n]:
-        out += (u[n - 1] - u[n]) * v[n - 1]
-    return beta * out / dx
+    return tendency(MODIFIED, u, v, f, dx, alpha, beta, gamma, du, dv)
 
 
 @njit(cache=True)
-def bcre_tendency(
-    u: np.ndarray,
-    v: np.ndarray,
-    f: np.ndarray,
-    dx: float,
-    alpha: float,
-    s: float,
-    gamma: float,
-    du: np.ndarray,
-    dv: np.ndarray,
-) -> float:
+def bcre_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
+                  s: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
     """BCRE (1.1)-(1.2): ``v_t = s*v_x - exchange + f``, upwind from the right (``s > 0``).
 
     Grains roll left at the constant speed ``s`` whatever the slope. In flux form the flux
     through ``i+1/2`` is ``-s*v_{i+1}``; the node ``n`` feeds nothing (``v_n = 0``) and node 1
     sends ``s*v_1`` over the left edge: that is the returned outflow rate.
     """
-    n = u.shape[0] - 1
-    exchange_rate(u, v, dx, alpha, gamma, du)
-    dv[0] = 0.0
-    dv[n] = 0.0
-    c = s / dx
-    for i in range(1, n):
-        dv[i] = c * (v[i + 1] - v[i]) - du[i] + f[i]
-    return s * v[1]
+    return tendency(BCRE, u, v, f, dx, alpha, s, gamma, du, dv)
+
+
+@njit(cache=True, inline="always")
+def _drain_rate(ul: float, ui: float, ur: float, sign: float, c: float, gi: float,
+                ga: float) -> float:
+    """``c*(sum of drops) + max(ga - gi*|u_x|*dx, 0)`` at one node (``sign = -1``: rises)."""
+    dl = ui - ul
+    dr = ui - ur
+    sl = sign * dl
+    sr = sign * dr
+    total = (sl if sl > 0.0 else 0.0) + (sr if sr > 0.0 else 0.0)
+    s = dl if dl > dr else dr
+    s = s if s > 0.0 else 0.0
+    ex = ga - gi * s
+    return c * total + (ex if ex > 0.0 else 0.0)
 
 
 @njit(cache=True)
@@ -162,15 +266,65 @@ def transport_rate(u: np.ndarray, dx: float, alpha: float, gamma: float, beta: f
     combination) for ``dt <= 1/rate``.
     """
     n = u.shape[0] - 1
-    c = beta / (dx * dx)
+    c, gi, ga = beta / (dx * dx), gamma / dx, gamma * alpha
+    sign = 1.0 if downhill else -1.0
     worst = 0.0
     for i in range(1, n):
-        dl = u[i] - u[i - 1]
-        dr = u[i] - u[i + 1]
-        if downhill:
-            total = max(dl, 0.0) + max(dr, 0.0)
-        else:
-            total = max(-dl, 0.0) + max(-dr, 0.0)
-        ex = gamma * max(alpha - max(dl, dr, 0.0) / dx, 0.0)
-        worst = max(worst, c * total + ex)
+        rate = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga)
+        worst = rate if rate > worst else worst
     return worst
+
+
+@njit(cache=True)
+def step_bound(rate: float, vmax: float, dx: float, gamma: float) -> float:
+    """``min(1/rate, dx/(gamma*vmax))``, each bound only where it binds (``inf`` if neither).
+
+    ``rate`` is the largest rate at which one forward Euler stage drains a node's rolling layer
+    (``dt <= 1/rate`` keeps ``v >= 0``); ``dx/(gamma*vmax)`` keeps the slope bound and ``u``
+    non-decreasing.
+    """
+    bound = np.inf
+    if rate > 0.0:
+        bound = 1.0 / rate
+    if vmax > 0.0:
+        bound = min(bound, dx / (gamma * vmax))
+    return bound
+
+
+@njit(cache=True)
+def _nonnegative_max(a: np.ndarray, slot: np.ndarray) -> float:
+    """``max(0, max(a))`` of a finite array, over the int64 view of its bits.
+
+    For non-negative IEEE doubles the bit patterns order as the numbers do, and negative ones
+    read as negative integers, so this is exact; the integer reduction vectorises where a
+    floating-point one does not. ``slot`` (one float) turns the bits back into the number.
+    """
+    bits = a.view(np.int64)
+    top = 0
+    for i in range(bits.shape[0]):
+        top = bits[i] if bits[i] > top else top
+    slot.view(np.int64)[0] = top
+    return slot[0]
+
+
+@njit(cache=True)
+def stable_step(model: int, u: np.ndarray, v: np.ndarray, dx: float, alpha: float, coef: float,
+                gamma: float, scratch: np.ndarray) -> float:
+    """Largest forward Euler step of the model keeping its guarantees (:func:`step_bound`).
+
+    The drain rate of :func:`transport_rate` (HK: drops, modified: rises; BCRE: the constant
+    ``s/dx + gamma*alpha``) and ``max v``, for a finite state. ``scratch`` holds one more
+    element than ``u``: the rate of each node, and a slot.
+    """
+    n = u.shape[0] - 1
+    rates, slot = scratch[: n + 1], scratch[n + 1:]
+    if model == BCRE:
+        worst = coef / dx + gamma * alpha
+    else:
+        c, gi, ga = coef / (dx * dx), gamma / dx, gamma * alpha
+        sign = 1.0 if model == HK else -1.0
+        rates[0] = rates[n] = 0.0
+        for i in range(1, n):
+            rates[i] = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga)
+        worst = _nonnegative_max(rates, slot)
+    return step_bound(worst, _nonnegative_max(v, slot), dx, gamma)

@@ -121,3 +121,13 @@ class ContinuumModel(Protocol):
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with the time derivatives; return the outflow rate (mass/time)."""
+
+    @property
+    def kernel_1d(self) -> tuple[int, float] | None:
+        """``(code, coef)`` of its compiled 1-D kernels, or ``None`` (on a 2-D table).
+
+        With it the stepper may run whole stretches of steps in its compiled loop
+        (:mod:`grainflow.kernels.ssp1d`); the model's :meth:`tendency` and
+        :meth:`stable_step` must then be the same kernels
+        (:func:`grainflow.kernels.continuum1d.tendency` and ``stable_step`` with that code).
+        """

@@ -29,7 +29,7 @@ import numpy as np
 from grainflow.grids import Grid1D
 from grainflow.kernels import continuum1d
 from grainflow.models.base import Params
-from grainflow.models.hk import continuum_stable_step, reference_exchange, require_1d
+from grainflow.models.hk import reference_exchange, require_1d
 
 __all__ = ["BCRE", "reference_tendency"]
 
@@ -47,11 +47,18 @@ class BCRE:
     def __init__(self, params: Params, grid: Grid1D) -> None:
         self.params = params
         self.grid = require_1d(grid, self.name)
+        self._scratch = np.empty(self.grid.n + 2)  # the stable step's per-node rates
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
         p, dx = self.params, self.grid.dx
-        return continuum_stable_step(p, dx, v, p.s / dx + p.gamma * p.alpha)
+        code, coef = continuum1d.BCRE, p.s
+        return float(continuum1d.stable_step(code, u, v, dx, p.alpha, coef, p.gamma, self._scratch))
+
+    @property
+    def kernel_1d(self) -> tuple[int, float] | None:
+        """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
+        return (continuum1d.BCRE, self.params.s)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray

@@ -65,15 +65,11 @@ def continuum_stable_step(params: Params, dx: float, v: np.ndarray, transport_ra
     """``min(1/transport_rate, dx/(gamma*max v))`` (``inf`` when neither binds).
 
     ``transport_rate`` is the largest rate at which one forward Euler stage drains a node's
-    rolling layer (see each model's Notes); ``dx/(gamma*max v)`` keeps the slope bound.
+    rolling layer (see each model's Notes); ``dx/(gamma*max v)`` keeps the slope bound
+    (:func:`grainflow.kernels.continuum1d.step_bound`).
     """
-    bounds = [math.inf]
-    if transport_rate > 0.0:
-        bounds.append(1.0 / transport_rate)
     vmax = float(v.max()) if v.size else 0.0
-    if vmax > 0.0:
-        bounds.append(dx / (params.gamma * vmax))
-    return min(bounds)
+    return float(continuum1d.step_bound(transport_rate, vmax, dx, params.gamma))
 
 
 def require_1d(grid: object, name: str) -> Grid1D:
@@ -128,14 +124,21 @@ class HadelerKuttler:
         gradient = gradient or params.gradient
         self.plane = Plane(grid, gradient) if getattr(grid, "ndim", 1) == 2 else None
         self.grid = grid if self.plane is not None else require_1d(grid, self.name)
+        # the 1-D stable step's per-node rates
+        self._scratch = np.empty(0 if self.plane is not None else self.grid.shape[0] + 1)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
         p, dx = self.params, self.grid.dx
         if self.plane is not None:
             return self.plane.stable_step(p, dx, u, v, True)
-        rate = continuum1d.transport_rate(u, dx, p.alpha, p.gamma, p.beta, True)
-        return continuum_stable_step(p, dx, v, rate)
+        code, coef = continuum1d.HK, p.beta
+        return float(continuum1d.stable_step(code, u, v, dx, p.alpha, coef, p.gamma, self._scratch))
+
+    @property
+    def kernel_1d(self) -> tuple[int, float] | None:
+        """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
+        return None if self.plane is not None else (continuum1d.HK, self.params.beta)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray

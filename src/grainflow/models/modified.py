@@ -36,7 +36,7 @@ import numpy as np
 from grainflow.grids import Grid
 from grainflow.kernels import continuum1d, continuum2d
 from grainflow.models.base import GUARANTEES, Params
-from grainflow.models.hk import Plane, continuum_stable_step, reference_exchange, require_1d
+from grainflow.models.hk import Plane, reference_exchange, require_1d
 
 __all__ = ["ModifiedModel", "reference_tendency"]
 
@@ -61,14 +61,21 @@ class ModifiedModel:
         gradient = gradient or params.gradient
         self.plane = Plane(grid, gradient) if getattr(grid, "ndim", 1) == 2 else None
         self.grid = grid if self.plane is not None else require_1d(grid, self.name)
+        # the 1-D stable step's per-node rates
+        self._scratch = np.empty(0 if self.plane is not None else self.grid.shape[0] + 1)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0``, ``|u_x| <= alpha``, max(u+v)."""
         p, dx = self.params, self.grid.dx
         if self.plane is not None:
             return self.plane.stable_step(p, dx, u, v, False)
-        rate = continuum1d.transport_rate(u, dx, p.alpha, p.gamma, p.beta, False)
-        return continuum_stable_step(p, dx, v, rate)
+        code, coef = continuum1d.MODIFIED, p.beta
+        return float(continuum1d.stable_step(code, u, v, dx, p.alpha, coef, p.gamma, self._scratch))
+
+    @property
+    def kernel_1d(self) -> tuple[int, float] | None:
+        """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
+        return None if self.plane is not None else (continuum1d.MODIFIED, self.params.beta)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
