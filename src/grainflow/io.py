@@ -85,14 +85,24 @@ class FrameRecorder:
     def __len__(self) -> int:
         return len(self.times)
 
+    def _stacked(self, frames: list[np.ndarray]) -> np.ndarray:
+        """The frames as one ``(time, ...)`` array, which then holds them (no second copy).
+
+        Each frame is released once copied, so the peak is the frames plus one, not twice
+        the frames; the list keeps views of the rows for later frames and calls.
+        """
+        out = np.empty((len(frames), *self.grid.shape))
+        for j in range(len(frames)):
+            out[j] = frames[j]
+            frames[j] = out[j]
+        return out
+
     def dataset(self, attrs: dict[str, Any]) -> Any:
         """The frames as a dataset with dims ``(time, *grid.dims)``."""
         import xarray as xr
 
         dims = ("time", *self.grid.dims)
-        shape = (0, *self.grid.shape)
-        u = np.stack(self.u) if self.u else np.zeros(shape)
-        v = np.stack(self.v) if self.v else np.zeros(shape)
+        u, v = self._stacked(self.u), self._stacked(self.v)
         data: dict[str, Any] = {"u": (dims, u), "v": (dims, v)}
         for k, values in self.scalars.items():
             dtype = np.int64 if k == "steps" else np.float64

@@ -223,101 +223,123 @@ def step_conservative(
     u_new: np.ndarray,
     v_new: np.ndarray,
     vs: np.ndarray,
-    q: np.ndarray,
-    theta: np.ndarray,
+    fx: np.ndarray,
+    fy: np.ndarray,
     row_out: np.ndarray,
 ) -> float:
     """One step of the mass-conserving 2-D variant: (8.1) and (8.2) in flux form.
 
     Each active node sends ``q_d = dt*beta*r_d*(drop_d/dx)*v*/dx`` of height toward each of its
-    steepest lower directions ``d`` (upwind flux), or ``q_d = r_d*v*`` at a peak. ``q`` has
-    shape ``(4, ny, nx)``: west, east, south, north. Then, as in 1-D, if a node's new total
+    steepest lower directions ``d`` (upwind flux), or ``q_d = r_d*v*`` at a peak. Matter only
+    ever crosses a face from its higher node to its lower one, so one signed number per face
+    holds it: ``fx[k, i]`` from ``(k, i)`` east to ``(k, i+1)`` (negative: westward),
+    ``fy[k, i]`` from ``(k, i)`` north to ``(k+1, i)``. Then, as in 1-D, if a node's new total
     ``u + v`` would rise above ``bound`` (the initial maximum of ``u + v`` when no source pours,
     Property 5.1; ``inf`` otherwise), all its inflows are scaled by one factor so that it
     reaches ``bound``. The limiter runs in Jacobi sweeps (every factor of a sweep from the
-    fluxes of the previous one), so the result does not depend on the threads. Returns the
-    outflow (what the sinks received, times ``dx**2``), or ``-1.0`` if the limiter did not
-    settle in ``LIMITER_SWEEPS`` sweeps.
+    fluxes of the previous one; the factors are kept in ``v_new`` meanwhile), so the result
+    does not depend on the threads. Returns the outflow (what the sinks received, times
+    ``dx**2``), or ``-1.0`` if the limiter did not settle in ``LIMITER_SWEEPS`` sweeps.
     """
     ny, nx = u.shape
     eps = 1e-9 * alpha * dx
     deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
     c = dt * beta / (dx * dx)
+    for k in prange(ny):  # a node writes a south face only if it sends south: clear them first
+        for i in range(nx):
+            fy[k, i] = 0.0
     for k in prange(ny):
         for i in range(nx):
+            fx[k, i] = 0.0  # the east face; the west one was written by the node before
             if kinds[k, i] != ACTIVE:
-                q[0, k, i] = q[1, k, i] = q[2, k, i] = q[3, k, i] = 0.0
                 continue
             rw, re, rs, rn = shares(u_new, kinds, k, i, eps)
             dw, de, ds, dn = _drops(u_new, kinds, k, i)
             vc = vs[k, i]
             # a peak (or flat node): no neighbour higher (a wall, drop -inf, is not higher)
-            peak = not (_higher(dw, eps) or _higher(de, eps) or _higher(ds, eps)
-                        or _higher(dn, eps))
-            if peak:
-                q[0, k, i] = rw * vc
-                q[1, k, i] = re * vc
-                q[2, k, i] = rs * vc
-                q[3, k, i] = rn * vc
+            if not (_higher(dw, eps) or _higher(de, eps) or _higher(ds, eps)
+                    or _higher(dn, eps)):
+                qw, qe, qs, qn = rw * vc, re * vc, rs * vc, rn * vc
             else:
-                q[0, k, i] = c * rw * dw * vc if rw > 0.0 else 0.0
-                q[1, k, i] = c * re * de * vc if re > 0.0 else 0.0
-                q[2, k, i] = c * rs * ds * vc if rs > 0.0 else 0.0
-                q[3, k, i] = c * rn * dn * vc if rn > 0.0 else 0.0
-    slack = 1e-14 * bound
-    sweeps = LIMITER_SWEEPS if bound < np.inf else 1
-    settled = False
-    for _sweep in range(sweeps):
-        bad = 0
-        for k in prange(ny):
-            row_bad = 0
-            for i in range(nx):
-                theta[k, i] = 1.0
-                if kinds[k, i] != ACTIVE:
-                    continue
-                inflow = q[1, k, i - 1] + q[0, k, i + 1] + q[3, k - 1, i] + q[2, k + 1, i]
-                out = q[0, k, i] + q[1, k, i] + q[2, k, i] + q[3, k, i]
-                v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
-                if inflow <= 0.0:
-                    continue
-                after = u_new[k, i] + vs[k, i] - out + inflow
-                if after > bound + slack:
-                    theta[k, i] = max(0.0, (bound - after + inflow) / inflow)
-                    row_bad += 1
-            bad += row_bad
-        if bad == 0:
-            settled = True
-            break
-        # scale every node's inflows by its theta (each flux has one receiver: no race)
-        for k in prange(ny):
-            for i in range(nx):
-                t = theta[k, i]
-                if t < 1.0:
-                    q[1, k, i - 1] *= t
-                    q[0, k, i + 1] *= t
-                    q[3, k - 1, i] *= t
-                    q[2, k + 1, i] *= t
-    if not settled:
-        return -1.0
+                qw = c * rw * dw * vc if rw > 0.0 else 0.0
+                qe = c * re * de * vc if re > 0.0 else 0.0
+                qs = c * rs * ds * vc if rs > 0.0 else 0.0
+                qn = c * rn * dn * vc if rn > 0.0 else 0.0
+            # a face has one sender (r > 0 only toward a lower node): no two writes meet
+            if qw > 0.0:
+                fx[k, i - 1] = -qw
+            fx[k, i] = qe
+            if qs > 0.0:
+                fy[k - 1, i] = -qs
+            if qn > 0.0:
+                fy[k, i] = qn
+    if bound < np.inf:
+        slack = 1e-14 * bound
+        settled = False
+        for _sweep in range(LIMITER_SWEEPS):
+            bad = 0
+            for k in prange(ny):
+                row_bad = 0
+                for i in range(nx):
+                    v_new[k, i] = 1.0  # theta, the factor of this node's inflows
+                    if kinds[k, i] != ACTIVE:
+                        continue
+                    inflow, out = _in_out(fx, fy, k, i)
+                    if inflow <= 0.0:
+                        continue
+                    after = u_new[k, i] + vs[k, i] - out + inflow
+                    if after > bound + slack:
+                        v_new[k, i] = max(0.0, (bound - after + inflow) / inflow)
+                        row_bad += 1
+                bad += row_bad
+            if bad == 0:
+                settled = True
+                break
+            # scale every node's inflows by its factor (a face has one receiver: no race)
+            for k in prange(ny):
+                for i in range(nx):
+                    t = v_new[k, i]
+                    if t < 1.0:
+                        if fx[k, i - 1] > 0.0:
+                            fx[k, i - 1] *= t
+                        if fx[k, i] < 0.0:
+                            fx[k, i] *= t
+                        if fy[k - 1, i] > 0.0:
+                            fy[k - 1, i] *= t
+                        if fy[k, i] < 0.0:
+                            fy[k, i] *= t
+        if not settled:
+            return -1.0
     for k in prange(ny):
         out_row = 0.0
         for i in range(nx):
             if kinds[k, i] != ACTIVE:
                 v_new[k, i] = 0.0
                 continue
+            inflow, out = _in_out(fx, fy, k, i)
+            v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
             if kinds[k, i - 1] == SINK:
-                out_row += q[0, k, i]
+                out_row += max(-fx[k, i - 1], 0.0)
             if kinds[k, i + 1] == SINK:
-                out_row += q[1, k, i]
+                out_row += max(fx[k, i], 0.0)
             if kinds[k - 1, i] == SINK:
-                out_row += q[2, k, i]
+                out_row += max(-fy[k - 1, i], 0.0)
             if kinds[k + 1, i] == SINK:
-                out_row += q[3, k, i]
+                out_row += max(fy[k, i], 0.0)
         row_out[k] = out_row
     total_out = 0.0
     for k in range(ny):
         total_out += row_out[k]
     return total_out * dx * dx
+
+
+@njit(cache=True, inline="always")
+def _in_out(fx: np.ndarray, fy: np.ndarray, k: int, i: int) -> tuple[float, float]:
+    """``(inflow, outflow)`` of node ``(k, i)`` over its faces, each summed W, E, S, N."""
+    w, e, s, n = fx[k, i - 1], fx[k, i], fy[k - 1, i], fy[k, i]
+    inflow = max(w, 0.0) + max(-e, 0.0) + max(s, 0.0) + max(-n, 0.0)
+    out = max(-w, 0.0) + max(e, 0.0) + max(-s, 0.0) + max(n, 0.0)
+    return inflow, out
 
 
 @njit(cache=True)

@@ -57,11 +57,13 @@ class ConservativeDiscrete:
     def __init__(self, params: Params, grid: Grid) -> None:
         self.params = params
         self.grid = grid
-        self._scratch = [np.zeros(grid.shape) for _ in range(4)]
-        if grid.ndim == 2:  # Section 8: fluxes toward W, E, S, N, per-row outflow
+        self._vs = np.zeros(grid.shape)  # the intermediate rolling layer v*
+        if grid.ndim == 2:  # Section 8: a flux through each x and y face, per-row outflow
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
-            self._q = np.zeros((4, *grid.shape))
+            self._faces = (np.zeros(grid.shape), np.zeros(grid.shape))
             self._rows = np.zeros(grid.shape[0])
+        else:  # fluxes to the left and right
+            self._q = (np.zeros(grid.shape), np.zeros(grid.shape))
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
@@ -84,18 +86,19 @@ class ConservativeDiscrete:
         of ``u + v`` when no source pours, ``inf`` otherwise.
         """
         p = self.params
-        vs, q_l, q_r, theta = self._scratch
         if u.ndim == 2:
+            fx, fy = self._faces
             return float(
                 discrete2d.step_conservative(
                     u, v, f, self._kinds, dt, self.grid.dx, p.alpha, p.beta, p.gamma, bound,
-                    u_out, v_out, vs, self._q, theta, self._rows,
+                    u_out, v_out, self._vs, fx, fy, self._rows,
                 )
             )
+        q_l, q_r = self._q
         return float(
             discrete1d.step_conservative(
                 u, v, f, dt, self.grid.dx, p.alpha, p.beta, p.gamma, bound, u_out, v_out,
-                vs, q_l, q_r,
+                self._vs, q_l, q_r,
             )
         )
 
