@@ -307,24 +307,35 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 
 
 def fixed_step_ok(scenario: Any, dt: float, t_final: float) -> bool:
-    """Whether fixed steps of ``dt`` reach ``t_final`` with every step passing the checks."""
+    """Whether fixed steps of ``dt`` reach ``t_final`` with every step passing the checks.
+
+    Each step is made as the stepper makes it (``stepping._Advance``: the model's step, or the
+    SSP stages of a continuum model; the level of Property 5.1 passed when nothing pours).
+    """
+    from grainflow import stepping
     from grainflow.kernels import checks
     from grainflow.simulation import prepare
 
-    model, state, _ = prepare(scenario)
+    model, state, control = prepare(scenario)
     grid = scenario.grid
     u, v = state.u, state.v
-    f = scenario.source().at(0.0)
+    source = scenario.source()
+    f = source.at(0.0)
+    advance = stepping._Advance(model, u.shape, control.scheme)
+    if source.is_zero:
+        advance.bound = state.max_bound
     un, vn = np.empty_like(u), np.empty_like(v)
     info = np.zeros(8)
-    check = checks.check_1d if u.ndim == 1 else checks.check_2d
+    check: Callable[..., int] = checks.check_1d
+    if u.ndim == 2:
+        check = partial(checks.check_2d, kinds=grid.kinds)
     scale = max(state.max_bound, scenario.params.alpha * grid.length)
     tol = 1e-12 * scale
-    enforce = enforce_bits(model, scenario.source().is_zero)
+    enforce = enforce_bits(model, source.is_zero)
     steps = math.ceil(t_final / dt - 1e-9)
     with np.errstate(all="ignore"):
         for _ in range(steps):
-            out = model.step(u, v, f, dt, un, vn)
+            out = advance(u, v, f, dt, un, vn)
             if out < 0.0:
                 return False
             if check(u, v, un, vn, grid.dx, scenario.params.alpha, state.max_bound, tol,
@@ -345,7 +356,9 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
         size = 32 if args.quick else 64
         cases.append(("2-D pile", f"{size}^2", pile_2d, size))
     for label, grid, build, size in cases:
-        for model in ("discrete", "discrete-conservative"):
+        for model in ("discrete", "discrete-conservative", "hk", "modified"):
+            if model in ("hk", "modified") and label.startswith("2-D") and args.quick:
+                continue
             sc = build(size, model)
             ds = simulate(sc)
             steps, rejected = int(ds.attrs["steps"]), int(ds.attrs["rejected_steps"])
