@@ -103,3 +103,21 @@ def test_2d_step_does_not_depend_on_the_thread_count(cls, rng) -> None:
             results.append((u_out, v_out, out))
     (u1, v1, o1), (u2, v2, o2) = results
     assert np.array_equal(u1, u2) and np.array_equal(v1, v2) and o1 == o2
+
+
+def test_compiled_frame_diagnostics_match_numpy(rng: np.random.Generator) -> None:
+    """One parallel pass gives what NumPy gives: mass, max(u+v), max slope, footprint."""
+    from grainflow.diagnostics import frame_diagnostics, max_slope_2d
+
+    for _ in range(8):
+        grid = random_grid(rng)
+        u, v, _ = random_state(rng, grid, 1.0)
+        u[grid.kinds == WALL] = 5.0  # a wall's u is no slope, but it is a height
+        assert grid.wall_mask.any()
+        h = u + v
+        got = frame_diagnostics(grid, u, v)
+        assert got["mass"] == pytest.approx(grid.cell_measure * h[grid.active].sum(), rel=1e-13)
+        assert got["volume"] == got["mass"]
+        assert got["max_height"] == h.max()
+        assert got["max_slope"] == max_slope_2d(grid, u)
+        assert got["footprint"] == grid.cell_measure * np.count_nonzero(h[grid.active] > 0.0)

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from grainflow.kernels.frames2d import frame_2d
+
 __all__ = ["frame_diagnostics", "max_slope", "max_slope_2d", "property_report", "summary"]
 
 
@@ -23,7 +25,8 @@ def max_slope(u: np.ndarray, dx: float) -> float:
 
 def max_slope_2d(grid: Any, u: np.ndarray) -> float:
     """Largest axis-direction slope of ``u`` on a 2-D table, (8.4); pairs with a wall are not
-    slopes (a wall's ``u`` does not enter the model)."""
+    slopes (a wall's ``u`` does not enter the model). In NumPy: the reference of the compiled
+    :func:`grainflow.kernels.frames2d.frame_2d` that :func:`frame_diagnostics` uses."""
     walls = grid.wall_mask
     out = 0.0
     for axis in (0, 1):
@@ -40,16 +43,19 @@ def frame_diagnostics(grid: Any, u: np.ndarray, v: np.ndarray) -> dict[str, floa
     On a 2-D table also ``footprint``, the area ``dx**2 * #{nodes with u + v > 0}``, and
     ``volume``, the integral of ``u + v`` (the same number as ``mass``, named for 2-D).
     """
-    h = u + v
     if getattr(grid, "ndim", 1) == 2:
-        volume = grid.integrate(h)
+        rows = np.empty((u.shape[0], 4))
+        total, top, step, count = frame_2d(np.ascontiguousarray(u), np.ascontiguousarray(v),
+                                           np.ascontiguousarray(grid.kinds), rows)
+        volume = grid.cell_measure * total
         return {
             "mass": volume,
-            "max_height": float(h.max()),
-            "max_slope": max_slope_2d(grid, u),
-            "footprint": grid.cell_measure * float(np.count_nonzero(h[grid.active] > 0.0)),
+            "max_height": top,
+            "max_slope": step / grid.dx,
+            "footprint": grid.cell_measure * count,
             "volume": volume,
         }
+    h = u + v
     return {
         "mass": grid.integrate(h),
         "max_height": float(h.max()),

@@ -196,11 +196,15 @@ def evolve(
     measure = grid.cell_measure  # type: ignore[attr-defined]
     t_last = save[-1]
 
+    # what a source that does not change pours per unit time and area, summed once
+    fixed_sum = None
+    if not source.time_dependent:
+        fixed_sum = float(grid.interior_sum(source.at(0.0)))  # type: ignore[attr-defined]
     kernel = getattr(model, "kernel_1d", None) if state.u.ndim == 1 else None
     fast = None
-    if kernel is not None and control.compiled and not source.time_dependent:
+    if kernel is not None and control.compiled and fixed_sum is not None:
         fast = _Compiled(kernel, params, dx, control, state, enforce, tol, still, source,
-                         float(measure), float(grid.interior_sum(source.at(0.0))))  # type: ignore
+                         float(measure), fixed_sum)
 
     while True:
         while state.next_save < len(save) and state.t >= save[state.next_save] - 1e-12 * t_last:
@@ -243,7 +247,8 @@ def evolve(
         else:
             raise _failure(state, grid, code, info, dt * 2)
         if not source.is_zero:
-            state.inflow += dt * measure * float(grid.interior_sum(f))  # type: ignore[attr-defined]
+            total = fixed_sum if fixed_sum is not None else grid.interior_sum(f)  # type: ignore
+            state.inflow += dt * measure * float(total)
         state.outflow += outflow
         full = dt >= dt_stable
         state.t = target if dt >= target - state.t else state.t + dt

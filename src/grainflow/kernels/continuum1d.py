@@ -32,7 +32,6 @@ __all__ = [
     "HK",
     "MODIFIED",
     "bcre_tendency",
-    "exchange_rate",
     "hk_tendency",
     "modified_tendency",
     "ssp_stage",
@@ -184,17 +183,6 @@ def ssp_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: np.
             u_out[i] = a * u0[i] + b * (cu[i] + dt * du)
             v_out[i] = a * v0[i] + b * (cv[i] + dt * dv)
     return edge_outflow(model, cu, cv, dx, coef)
-
-
-@njit(cache=True)
-def exchange_rate(u: np.ndarray, v: np.ndarray, dx: float, alpha: float, gamma: float,
-                  du: np.ndarray) -> None:
-    """``du_i = gamma*(alpha - |u_x|_i)*v_i`` on interior nodes, ``0`` at the edges."""
-    n = u.shape[0] - 1
-    inv = 1.0 / dx
-    du[0] = du[n] = 0.0
-    for i in range(1, n):
-        du[i] = _exchange(u[i - 1], u[i], u[i + 1], v[i], inv, alpha, gamma)
 
 
 @njit(cache=True)

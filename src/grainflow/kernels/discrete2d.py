@@ -26,6 +26,7 @@ from numba import njit, prange
 __all__ = [
     "LIMITER_SWEEPS",
     "deposit",
+    "field_max",
     "shares",
     "step_conservative",
     "step_paper",
@@ -353,3 +354,18 @@ def table_sum(a: np.ndarray, kinds: np.ndarray) -> float:
             if kinds[k, i] == ACTIVE:
                 total += a[k, i]
     return total
+
+
+@njit(cache=True, parallel=True)
+def field_max(a: np.ndarray, row_max: np.ndarray) -> float:
+    """``max(a)`` of a 2-D field, rows in parallel (``row_max`` has one slot per row)."""
+    ny, nx = a.shape
+    for k in prange(ny):
+        top = a[k, 0]
+        for i in range(1, nx):
+            top = max(top, a[k, i])
+        row_max[k] = top
+    top = row_max[0]
+    for k in range(1, ny):
+        top = max(top, row_max[k])
+    return top

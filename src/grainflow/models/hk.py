@@ -45,31 +45,19 @@ import numpy as np
 
 from grainflow.errors import ScenarioError
 from grainflow.grids import Grid, Grid1D
-from grainflow.kernels import continuum1d, continuum2d
+from grainflow.kernels import continuum1d, continuum2d, discrete2d
 from grainflow.models.base import Params
 
 __all__ = [
     "GRADIENTS",
     "HadelerKuttler",
     "Plane",
-    "continuum_stable_step",
     "reference_exchange",
     "reference_tendency",
 ]
 
 #: How the 2-D exchange approximates ``|grad u|`` (see :mod:`grainflow.kernels.continuum2d`).
 GRADIENTS = ("norm", "max")
-
-
-def continuum_stable_step(params: Params, dx: float, v: np.ndarray, transport_rate: float) -> float:
-    """``min(1/transport_rate, dx/(gamma*max v))`` (``inf`` when neither binds).
-
-    ``transport_rate`` is the largest rate at which one forward Euler stage drains a node's
-    rolling layer (see each model's Notes); ``dx/(gamma*max v)`` keeps the slope bound
-    (:func:`grainflow.kernels.continuum1d.step_bound`).
-    """
-    vmax = float(v.max()) if v.size else 0.0
-    return float(continuum1d.step_bound(transport_rate, vmax, dx, params.gamma))
 
 
 def require_1d(grid: object, name: str) -> Grid1D:
@@ -98,11 +86,16 @@ class Plane:
 
     def stable_step(self, params: Params, dx: float, u: np.ndarray, v: np.ndarray,
                     downhill: bool) -> float:
-        """:func:`continuum_stable_step` with the 2-D transport rate."""
+        """``min(1/rate, dx'/(gamma*max v))``, 2-D transport rate, ``dx' = dx*slope_dx_factor``.
+
+        See :func:`grainflow.kernels.continuum1d.step_bound`; ``max v`` is taken on the
+        kernels' threads.
+        """
         p = params
         rate = continuum2d.transport_rate(u, self.kinds, dx, p.alpha, p.gamma, p.beta, downhill,
                                           self.use_max)
-        return continuum_stable_step(p, dx * self.slope_dx_factor, v, rate)
+        vmax = float(discrete2d.field_max(v, self.rows))
+        return float(continuum1d.step_bound(rate, vmax, dx * self.slope_dx_factor, p.gamma))
 
 
 class HadelerKuttler:
