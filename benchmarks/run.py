@@ -306,11 +306,12 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 # --- section: steps (adaptive vs largest stable fixed step) ---------------------------------
 
 
-def fixed_step_ok(scenario: Any, dt: float, t_final: float) -> bool:
+def fixed_step_ok(scenario: Any, dt: float, t_final: float, within_bound: bool = False) -> bool:
     """Whether fixed steps of ``dt`` reach ``t_final`` with every step passing the checks.
 
     Each step is made as the stepper makes it (``stepping._Advance``: the model's step, or the
     SSP stages of a continuum model; the level of Property 5.1 passed when nothing pours).
+    ``within_bound`` also asks every step to be within the model's ``stable_step`` (``cfl = 1``).
     """
     from grainflow import stepping
     from grainflow.kernels import checks
@@ -335,6 +336,8 @@ def fixed_step_ok(scenario: Any, dt: float, t_final: float) -> bool:
     steps = math.ceil(t_final / dt - 1e-9)
     with np.errstate(all="ignore"):
         for _ in range(steps):
+            if within_bound and dt > model.stable_step(u, v):
+                return False
             out = advance(u, v, f, dt, un, vn)
             if out < 0.0:
                 return False
@@ -344,6 +347,21 @@ def fixed_step_ok(scenario: Any, dt: float, t_final: float) -> bool:
             u, un = un, u
             v, vn = vn, v
     return True
+
+
+def largest_fixed_step(scenario: Any, t_final: float, steps: int, within_bound: bool,
+                       rounds: int) -> float:
+    """The largest fixed step for which :func:`fixed_step_ok` holds, by bisection."""
+    lo = t_final / steps / 4
+    while not fixed_step_ok(scenario, lo, t_final, within_bound):
+        lo /= 2
+    hi = lo * 2
+    while fixed_step_ok(scenario, hi, t_final, within_bound):
+        lo, hi = hi, hi * 2
+    for _ in range(rounds):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if fixed_step_ok(scenario, mid, t_final, within_bound) else (lo, mid)
+    return lo
 
 
 def section_steps(args: argparse.Namespace) -> list[Row]:
@@ -364,23 +382,20 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
             steps, rejected = int(ds.attrs["steps"]), int(ds.attrs["rejected_steps"])
             t_final = float(ds.attrs["static_time"]) if ds.attrs["static"] else float(
                 ds["time"][-1])
-            lo = t_final / steps / 4
-            while not fixed_step_ok(sc, lo, t_final):
-                lo /= 2
-            hi = lo * 2
-            while fixed_step_ok(sc, hi, t_final):
-                lo, hi = hi, hi * 2
-            for _ in range(10 if args.quick else 16):
-                mid = math.sqrt(lo * hi)
-                lo, hi = (mid, hi) if fixed_step_ok(sc, mid, t_final) else (lo, mid)
-            fixed = math.ceil(t_final / lo - 1e-9)
-            ratio = (steps + rejected) / fixed
+            ratios = []
+            for within in (False, True):
+                lo = largest_fixed_step(sc, t_final, steps, within, 10 if args.quick else 16)
+                fixed = math.ceil(t_final / lo - 1e-9)
+                ratios.append(((steps + rejected) / fixed, lo, fixed))
+            (ratio, lo, fixed), (ratio_b, lo_b, fixed_b) = ratios
             rows.append(row("steps", f"{label}, {model}: adaptive vs fixed", grid,
                             steps=steps + rejected,
                             note=f"{steps} accepted + {rejected} rejected to t={t_final:.4g}; "
-                                 f"largest stable fixed step {lo:.4g} -> {fixed} steps; "
-                                 f"ratio {ratio:.2f} (target <= 1.25: "
-                                 f"{'met' if ratio <= 1.25 else 'MISSED'})"))
+                                 f"largest fixed step that passes every check {lo:.4g} -> "
+                                 f"{fixed} steps, ratio {ratio:.2f} (target <= 1.25: "
+                                 f"{'met' if ratio <= 1.25 else 'MISSED'}); largest fixed step "
+                                 f"also within stable_step {lo_b:.4g} -> {fixed_b} steps, ratio "
+                                 f"{ratio_b:.2f}"))
     return rows
 
 
