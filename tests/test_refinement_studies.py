@@ -1,7 +1,4 @@
-"""Long studies, left out of the default run: ``python -m pytest -m slow``.
-
-They refine further than the default tests and assert what the documentation reports.
-"""
+"""Refinement studies to the finer meshes (n up to 800): what the documentation reports."""
 
 from __future__ import annotations
 
@@ -13,8 +10,6 @@ import pytest
 from grainflow.cli import load_scenario
 from grainflow.simulation import simulate
 from grainflow.studies import convergence
-
-pytestmark = pytest.mark.slow
 
 
 def test_stationary_pile_hk_first_order_to_n_320() -> None:
