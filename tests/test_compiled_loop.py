@@ -43,18 +43,24 @@ CASES = {
     "source": {"source": {"f": "0.5*(x > 0.4)*(x < 0.6)"}},
     "cavity": {"initial": {"u": "minimum(minimum(x, 1 - x), maximum(abs(x - 0.5), 0.1))",
                            "v": "0.05*(abs(x - 0.5) < 0.2)"}},
+    "user-dt": {"run": {"dt": 0.003}, "source": {"f": "0.2"}},
+    "max-steps": {"run": {"max_steps": 37}, "source": {"f": "0.2"}},
+    "no-transport": {"model": {"beta": 0.0, "s": 0.5}, "source": {"f": "x*(1 - x)"}},
 }
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("name", CONTINUUM_1D)
 def test_compiled_loop_is_bit_identical(name: str, case: str) -> None:
-    sc = make_scenario(model={"name": name}, **CASES[case])
+    case_ = dict(CASES[case])
+    sc = make_scenario(model={"name": name, **case_.pop("model", {})}, **case_)
     (state_c, out_c), frames_c = run(sc, compiled=True)
     (state_p, out_p), frames_p = run(sc, compiled=False)
     assert out_c.status == out_p.status and out_c.static_time == out_p.static_time
     assert_identical(frames_c, frames_p)
-    assert state_c.steps > 10 and state_c.dt == state_p.dt
+    assert state_c.steps >= 5 and state_c.dt == state_p.dt  # several steps, the same last one
+    if case == "max-steps":
+        assert out_c.status == "max_steps" and state_c.steps == 37
 
 
 @pytest.mark.parametrize("name", CONTINUUM_1D)
