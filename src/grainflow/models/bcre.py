@@ -27,9 +27,9 @@ from typing import ClassVar
 import numpy as np
 
 from grainflow.grids import Grid1D
-from grainflow.kernels import continuum1d
+from grainflow.kernels.continuum1d import BCRE as BCRE_CODE
 from grainflow.models.base import Params
-from grainflow.models.hk import reference_exchange, require_1d
+from grainflow.models.hk import Line, reference_exchange, require_1d
 
 __all__ = ["BCRE", "reference_tendency"]
 
@@ -47,27 +47,22 @@ class BCRE:
     def __init__(self, params: Params, grid: Grid1D) -> None:
         self.params = params
         self.grid = require_1d(grid, self.name)
-        self._scratch = np.empty(self.grid.n + 2)  # the stable step's per-node rates
+        self.line = Line(self.grid, BCRE_CODE, params.s)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
-        p, dx = self.params, self.grid.dx
-        code, coef = continuum1d.BCRE, p.s
-        return float(continuum1d.stable_step(code, u, v, dx, p.alpha, coef, p.gamma, self._scratch))
+        return self.line.stable_step(self.params, u, v)
 
     @property
     def kernel_1d(self) -> tuple[int, float] | None:
         """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return (continuum1d.BCRE, self.params.s)
+        return self.line.code, self.line.coef
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with (1.2), (1.1); return the outflow rate over the left edge."""
-        p = self.params
-        return float(
-            continuum1d.bcre_tendency(u, v, f, self.grid.dx, p.alpha, p.s, p.gamma, du, dv)
-        )
+        return self.line.tendency(self.params, u, v, f, du, dv)
 
 
 def reference_tendency(

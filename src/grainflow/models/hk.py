@@ -46,11 +46,13 @@ import numpy as np
 from grainflow.errors import ScenarioError
 from grainflow.grids import Grid, Grid1D
 from grainflow.kernels import continuum1d, continuum2d, discrete2d
+from grainflow.kernels.continuum1d import HK
 from grainflow.models.base import Params
 
 __all__ = [
     "GRADIENTS",
     "HadelerKuttler",
+    "Line",
     "Plane",
     "reference_exchange",
     "reference_tendency",
@@ -98,6 +100,29 @@ class Plane:
         return float(continuum1d.step_bound(rate, vmax, dx * self.slope_dx_factor, p.gamma))
 
 
+class Line:
+    """What a 1-D continuum model needs of its compiled kernels: its code, ``coef``, scratch.
+
+    ``coef`` is the model's transport coefficient (``beta``, or the grain speed ``s`` of BCRE);
+    see :mod:`grainflow.kernels.continuum1d`.
+    """
+
+    def __init__(self, grid: Grid1D, code: int, coef: float) -> None:
+        self.grid, self.code, self.coef = grid, code, coef
+        self.scratch = np.empty(grid.shape[0] + 1)  # the stable step's per-node rates
+
+    def stable_step(self, p: Params, u: np.ndarray, v: np.ndarray) -> float:
+        """:func:`grainflow.kernels.continuum1d.stable_step` of the model."""
+        return float(continuum1d.stable_step(self.code, u, v, self.grid.dx, p.alpha, self.coef,
+                                             p.gamma, self.scratch))
+
+    def tendency(self, p: Params, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray,
+                 dv: np.ndarray) -> float:
+        """:func:`grainflow.kernels.continuum1d.tendency` of the model."""
+        return float(continuum1d.tendency(self.code, u, v, f, self.grid.dx, p.alpha, self.coef,
+                                          p.gamma, du, dv))
+
+
 class HadelerKuttler:
     """Hadeler-Kuttler model (1.3)-(1.4), finite-volume upwind, SSPRK2 (see the module Notes).
 
@@ -113,40 +138,31 @@ class HadelerKuttler:
     scheme: ClassVar[str] = "ssprk2"
 
     def __init__(self, params: Params, grid: Grid, gradient: str | None = None) -> None:
-        self.params = params
-        gradient = gradient or params.gradient
-        self.plane = Plane(grid, gradient) if getattr(grid, "ndim", 1) == 2 else None
-        self.grid = grid if self.plane is not None else require_1d(grid, self.name)
-        # the 1-D stable step's per-node rates
-        self._scratch = np.empty(0 if self.plane is not None else self.grid.shape[0] + 1)
+        self.params, self.grid = params, grid
+        self.plane = Plane(grid, gradient or params.gradient) if grid.ndim == 2 else None
+        self.line = None if self.plane else Line(require_1d(grid, self.name), HK, params.beta)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
-        p, dx = self.params, self.grid.dx
-        if self.plane is not None:
-            return self.plane.stable_step(p, dx, u, v, True)
-        code, coef = continuum1d.HK, p.beta
-        return float(continuum1d.stable_step(code, u, v, dx, p.alpha, coef, p.gamma, self._scratch))
+        if self.line is not None:
+            return self.line.stable_step(self.params, u, v)
+        return self.plane.stable_step(self.params, self.grid.dx, u, v, True)  # type: ignore
 
     @property
     def kernel_1d(self) -> tuple[int, float] | None:
         """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return None if self.plane is not None else (continuum1d.HK, self.params.beta)
+        return None if self.line is None else (self.line.code, self.line.coef)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with (1.4), (1.3); return the outflow rate over the edges."""
-        p = self.params
-        if self.plane is not None:
-            q = self.plane
-            return float(continuum2d.hk_tendency(
-                u, v, f, q.kinds, self.grid.dx, p.alpha, p.beta, p.gamma, q.use_max, du, dv,
-                q.rows,
-            ))
-        return float(
-            continuum1d.hk_tendency(u, v, f, self.grid.dx, p.alpha, p.beta, p.gamma, du, dv)
-        )
+        p, q = self.params, self.plane
+        if q is None:
+            return self.line.tendency(p, u, v, f, du, dv)  # type: ignore[union-attr]
+        return float(continuum2d.hk_tendency(
+            u, v, f, q.kinds, self.grid.dx, p.alpha, p.beta, p.gamma, q.use_max, du, dv, q.rows,
+        ))
 
 
 # --- NumPy references: the executable specification the compiled kernels are tested against ---

@@ -34,9 +34,10 @@ from typing import ClassVar
 import numpy as np
 
 from grainflow.grids import Grid
-from grainflow.kernels import continuum1d, continuum2d
+from grainflow.kernels import continuum2d
+from grainflow.kernels.continuum1d import MODIFIED
 from grainflow.models.base import GUARANTEES, Params
-from grainflow.models.hk import Plane, reference_exchange, require_1d
+from grainflow.models.hk import Line, Plane, reference_exchange, require_1d
 
 __all__ = ["ModifiedModel", "reference_tendency"]
 
@@ -57,40 +58,32 @@ class ModifiedModel:
     scheme: ClassVar[str] = "ssprk2"
 
     def __init__(self, params: Params, grid: Grid, gradient: str | None = None) -> None:
-        self.params = params
-        gradient = gradient or params.gradient
-        self.plane = Plane(grid, gradient) if getattr(grid, "ndim", 1) == 2 else None
-        self.grid = grid if self.plane is not None else require_1d(grid, self.name)
-        # the 1-D stable step's per-node rates
-        self._scratch = np.empty(0 if self.plane is not None else self.grid.shape[0] + 1)
+        self.params, self.grid = params, grid
+        self.plane = Plane(grid, gradient or params.gradient) if grid.ndim == 2 else None
+        self.line = None if self.plane else Line(require_1d(grid, self.name), MODIFIED,
+                                                 params.beta)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0``, ``|u_x| <= alpha``, max(u+v)."""
-        p, dx = self.params, self.grid.dx
-        if self.plane is not None:
-            return self.plane.stable_step(p, dx, u, v, False)
-        code, coef = continuum1d.MODIFIED, p.beta
-        return float(continuum1d.stable_step(code, u, v, dx, p.alpha, coef, p.gamma, self._scratch))
+        if self.line is not None:
+            return self.line.stable_step(self.params, u, v)
+        return self.plane.stable_step(self.params, self.grid.dx, u, v, False)  # type: ignore
 
     @property
     def kernel_1d(self) -> tuple[int, float] | None:
         """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return None if self.plane is not None else (continuum1d.MODIFIED, self.params.beta)
+        return None if self.line is None else (self.line.code, self.line.coef)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with (2.5), (2.4); return the edge flux rate."""
-        p = self.params
-        if self.plane is not None:
-            q = self.plane
-            return float(continuum2d.modified_tendency(
-                u, v, f, q.kinds, self.grid.dx, p.alpha, p.beta, p.gamma, q.use_max, du, dv,
-                q.rows,
-            ))
-        return float(
-            continuum1d.modified_tendency(u, v, f, self.grid.dx, p.alpha, p.beta, p.gamma, du, dv)
-        )
+        p, q = self.params, self.plane
+        if q is None:
+            return self.line.tendency(p, u, v, f, du, dv)  # type: ignore[union-attr]
+        return float(continuum2d.modified_tendency(
+            u, v, f, q.kinds, self.grid.dx, p.alpha, p.beta, p.gamma, q.use_max, du, dv, q.rows,
+        ))
 
 
 def reference_tendency(
