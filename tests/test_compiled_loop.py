@@ -127,7 +127,7 @@ def test_time_dependent_source_takes_the_python_loop(monkeypatch: pytest.MonkeyP
     def refuse(*args: Any) -> int:
         raise AssertionError("the compiled loop cannot follow a source that changes in time")
 
-    monkeypatch.setattr(ssp1d, "advance", refuse)
+    monkeypatch.setattr(ssp1d, "ADVANCE", {code: refuse for code in ssp1d.ADVANCE})
     sc = make_scenario(model={"name": "hk"}, source={"f": "0.5*(t < 0.5)"})
     (state, outcome), _ = run(sc, compiled=True)
     assert outcome.status == "completed" and state.inflow == pytest.approx(0.5 * 0.5, rel=0.05)

@@ -42,8 +42,8 @@ def test_model_contract(name: str, rng: np.random.Generator) -> None:
             code, coef = model.kernel_1d
             p = model.params
             du2, dv2 = np.empty_like(u), np.empty_like(v)
-            assert continuum1d.tendency(code, u, v, f, grid.dx, p.alpha, coef, p.gamma, du2,
-                                        dv2) == out
+            assert continuum1d.TENDENCY[code](u, v, f, grid.dx, p.alpha, coef, p.gamma, du2,
+                                              dv2) == out
             np.testing.assert_array_equal(du2, du)
             np.testing.assert_array_equal(dv2, dv)
             scratch = np.empty(u.size + 1)

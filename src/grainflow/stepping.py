@@ -12,8 +12,8 @@ Continuum models are advanced by an explicit strong-stability-preserving Runge-K
 given as data in :data:`SCHEMES` (Shu-Osher form).
 
 A 1-D continuum model (one that names its compiled kernel in ``kernel_1d``) under a source that
-does not change in time is advanced by the same loop compiled, :func:`grainflow.kernels.ssp1d.
-advance`, in stretches of at most :data:`BURST` steps between the points where this loop emits
+does not change in time is advanced by the same loop compiled (:data:`grainflow.kernels.ssp1d.
+ADVANCE`), in stretches of at most :data:`BURST` steps between the points where this loop emits
 frames, reports progress and asks ``should_stop``; it makes the same steps to the last bit.
 ``Control(compiled=False)`` keeps every step in Python.
 """
@@ -286,7 +286,7 @@ def _static_tail(state: RunState, save: tuple[float, ...], on_frame: Callable[[R
 
 
 class _Compiled:
-    """Runs stretches of :func:`evolve`'s loop in :func:`grainflow.kernels.ssp1d.advance`."""
+    """Runs stretches of :func:`evolve`'s loop in the model's compiled loop (``ssp1d.ADVANCE``)."""
 
     def __init__(self, kernel: tuple[int, float], params: Any, dx: float, control: Control,
                  state: RunState, enforce: int, tol: float, still: float, source: Source,
@@ -305,7 +305,7 @@ class _Compiled:
         self.static_time = math.nan
 
     def run(self, state: RunState, target: float, t_tol: float, info: np.ndarray) -> int:
-        """Advance ``state`` toward ``target``; returns the status of :func:`ssp1d.advance`."""
+        """Advance ``state`` toward ``target``; returns the compiled loop's status."""
         c, p = self.control, self.params
         limit = state.steps + BURST
         if c.max_steps is not None:
@@ -313,8 +313,8 @@ class _Compiled:
         ledger = self.ledger
         ledger[:6] = (state.t, state.dt, state.steps, state.rejected, state.inflow,
                       state.outflow)
-        status = int(ssp1d.advance(
-            self.code, state.u, state.v, self.f, self.dx, p.alpha, self.coef, p.gamma,
+        status = int(ssp1d.ADVANCE[self.code](
+            state.u, state.v, self.f, self.dx, p.alpha, self.coef, p.gamma,
             self.stages, target, t_tol, c.cfl, math.inf if c.dt_max is None else c.dt_max,
             c.max_halvings, limit, state.max_bound, self.tol, self.still, self.enforce,
             self.source_zero, self.measure, self.source_sum, self.work, self.scratch, info, ledger,

@@ -1,9 +1,10 @@
 """Compiled 1-D tendencies of the continuum models (BCRE, Hadeler-Kuttler, modified).
 
 Each model is written once, as a function of one node and its two neighbours (``_hk_node``,
-``_modified_node``, ``_bcre_node``); :func:`tendency` loops it over the interior, and
-:func:`ssp_stage` fuses it with one stage of the explicit SSP Runge-Kutta schemes that advance
-these models (the stepper's compiled loop, :mod:`grainflow.kernels.ssp1d`, calls it). A model
+``_modified_node``, ``_bcre_node``); its tendency kernel (:data:`TENDENCY`) loops it over the
+interior, and :func:`ssp_stage` fuses it with one stage of the explicit SSP Runge-Kutta schemes
+that advance these models (the stepper's compiled loop, :mod:`grainflow.kernels.ssp1d`, calls
+it). A model
 is named by its code (:data:`HK`, :data:`MODIFIED`, :data:`BCRE`) and one transport
 coefficient ``coef``: ``beta`` for HK and the modified model, the grain speed ``s`` for BCRE.
 
@@ -31,13 +32,13 @@ __all__ = [
     "BCRE",
     "HK",
     "MODIFIED",
+    "TENDENCY",
     "bcre_tendency",
     "hk_tendency",
     "modified_tendency",
     "ssp_stage",
     "stable_step",
     "step_bound",
-    "tendency",
     "transport_rate",
 ]
 
@@ -45,7 +46,7 @@ __all__ = [
 HK, MODIFIED, BCRE = 0, 1, 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _exchange(ul: float, ui: float, ur: float, vi: float, inv: float, alpha: float,
               gamma: float) -> float:
     """``gamma*(alpha - |u_x|_i)*v_i`` with the Godunov slope."""
@@ -53,7 +54,7 @@ def _exchange(ul: float, ui: float, ur: float, vi: float, inv: float, alpha: flo
     return gamma * (alpha - s * inv) * vi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _hk_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, fi: float,
              inv: float, alpha: float, beta: float, gamma: float) -> tuple[float, float]:
     """(1.4), (1.3) at one node: ``dv = -(q_{i+1/2} - q_{i-1/2})/dx - du + f``.
@@ -70,7 +71,7 @@ def _hk_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, f
     return du, (hr - hl) * (beta * inv * inv) - du + fi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _modified_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, fi: float,
                    inv: float, alpha: float, beta: float, gamma: float) -> tuple[float, float]:
     """(2.5), (2.4) at one node.
@@ -84,7 +85,7 @@ def _modified_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: fl
     return du, acc * (beta * inv * inv) - du + fi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bcre_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float, fi: float,
                inv: float, alpha: float, s: float, gamma: float) -> tuple[float, float]:
     """(1.2), (1.1) at one node: ``dv = s*(v_{i+1} - v_i)/dx - du + f`` (upwind from the right)."""
@@ -92,7 +93,7 @@ def _bcre_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: float,
     return du, (vr - vi) * (s * inv) - du + fi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _node(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, i: int, inv: float,
           alpha: float, coef: float, gamma: float) -> tuple[float, float]:
     """``(du_i, dv_i)`` of the model with code ``model`` at the interior node ``i``."""
@@ -133,21 +134,14 @@ def edge_outflow(model: int, u: np.ndarray, v: np.ndarray, dx: float, coef: floa
 
 
 @njit(cache=True)
-def tendency(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
-             coef: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
-    """Fill ``du``, ``dv`` with the model's semi-discrete derivatives; return the outflow rate."""
-    # a constant code compiles a loop for that model alone: a code known only at run time
-    # leaves the choice inside the loop, several times slower
-    if model == HK:
-        return _tendency(HK, u, v, f, dx, alpha, coef, gamma, du, dv)
-    if model == MODIFIED:
-        return _tendency(MODIFIED, u, v, f, dx, alpha, coef, gamma, du, dv)
-    return _tendency(BCRE, u, v, f, dx, alpha, coef, gamma, du, dv)
-
-
-@njit(cache=True)
 def _tendency(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
               coef: float, gamma: float, du: np.ndarray, dv: np.ndarray) -> float:
+    """Fill ``du``, ``dv`` with the model's semi-discrete derivatives; return the outflow rate.
+
+    Called with a constant ``model`` (the per-model kernels below): numba then compiles a loop
+    for that model alone. With a code known only at run time the choice stays inside the loop,
+    several times slower.
+    """
     n = u.shape[0] - 1
     inv = 1.0 / dx
     du[0] = du[n] = dv[0] = dv[n] = 0.0
@@ -162,10 +156,10 @@ def ssp_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: np.
               gamma: float, u_out: np.ndarray, v_out: np.ndarray) -> float:
     """One SSP stage ``y_out = a*y0 + b*(y + dt*L(y))`` with ``L`` the model's tendency at ``y``.
 
-    The same arithmetic as :func:`tendency` followed by
+    The same arithmetic as :func:`_tendency` followed by
     :func:`grainflow.kernels.stages.ssp_stage`, in one pass; ``u_out``, ``v_out`` must not be
     ``cu``, ``cv``. Returns the outflow rate of ``y``. Called with a constant ``model`` (see
-    :func:`tendency`).
+    :func:`_tendency`).
     """
     n = cu.shape[0] - 1
     inv = 1.0 / dx
@@ -197,7 +191,7 @@ def hk_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: f
     would enter, so nothing ever enters; the returned outflow rate is
     ``q_{n-1/2} - q_{1/2} >= 0``.
     """
-    return tendency(HK, u, v, f, dx, alpha, beta, gamma, du, dv)
+    return _tendency(HK, u, v, f, dx, alpha, beta, gamma, du, dv)
 
 
 @njit(cache=True)
@@ -213,7 +207,7 @@ def modified_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, al
     edge interfaces; the advective form does not conserve mass in the interior (the dropped
     term ``beta*v*u_xx`` is exactly its mass defect), so ``ledger_error`` is not zero.
     """
-    return tendency(MODIFIED, u, v, f, dx, alpha, beta, gamma, du, dv)
+    return _tendency(MODIFIED, u, v, f, dx, alpha, beta, gamma, du, dv)
 
 
 @njit(cache=True)
@@ -225,10 +219,10 @@ def bcre_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha:
     through ``i+1/2`` is ``-s*v_{i+1}``; the node ``n`` feeds nothing (``v_n = 0``) and node 1
     sends ``s*v_1`` over the left edge: that is the returned outflow rate.
     """
-    return tendency(BCRE, u, v, f, dx, alpha, s, gamma, du, dv)
+    return _tendency(BCRE, u, v, f, dx, alpha, s, gamma, du, dv)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _drain_rate(ul: float, ui: float, ur: float, sign: float, c: float, gi: float,
                 ga: float) -> float:
     """``c*(sum of drops) + max(ga - gi*|u_x|*dx, 0)`` at one node (``sign = -1``: rises)."""
@@ -316,3 +310,7 @@ def stable_step(model: int, u: np.ndarray, v: np.ndarray, dx: float, alpha: floa
             rates[i] = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga)
         worst = _nonnegative_max(rates, slot)
     return step_bound(worst, _nonnegative_max(v, slot), dx, gamma)
+
+
+#: The tendency kernel of each model code.
+TENDENCY = {HK: hk_tendency, MODIFIED: modified_tendency, BCRE: bcre_tendency}

@@ -3,10 +3,11 @@
 :func:`grainflow.stepping.evolve` runs its loop in Python for every model. For a 1-D continuum
 model under a source that does not change in time, a Python call per step would cost several
 times the step itself, so the stepper hands whole stretches of steps (up to the next saved time,
-a step budget, or the static state) to :func:`advance`, which makes exactly the steps the Python
-loop would make: the same proposal ``min(cfl*stable_step, dt_max, target - t)``, the same SSP
-stages, the same check and halving, the same ledger sums and static test, in the same order of
-floating-point operations (a test runs both and compares the states bit for bit).
+a step budget, or the static state) to the model's compiled loop (:data:`ADVANCE`), which makes
+exactly the steps the Python loop would make: the same proposal
+``min(cfl*stable_step, dt_max, target - t)``, the same SSP stages, the same check and halving,
+the same ledger sums and static test, in the same order of floating-point operations (a test
+runs both and compares the states bit for bit).
 """
 
 from __future__ import annotations
@@ -17,14 +18,23 @@ from numba import njit
 from grainflow.kernels import checks, continuum1d
 from grainflow.kernels.continuum1d import BCRE, HK, MODIFIED
 
-__all__ = ["FAILED", "LIMIT", "REACHED", "STATIC", "advance"]
+__all__ = [
+    "ADVANCE",
+    "FAILED",
+    "LIMIT",
+    "REACHED",
+    "STATIC",
+    "advance_bcre",
+    "advance_hk",
+    "advance_modified",
+]
 
-#: Why :func:`advance` returned.
+#: Why the loop returned.
 REACHED, LIMIT, STATIC, FAILED = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def advance(
+def _advance(
     model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
     coef: float, gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float,
     dt_max: float, max_halvings: int, step_limit: int, max_bound: float, tol: float,
@@ -32,6 +42,9 @@ def advance(
     work: np.ndarray, scratch: np.ndarray, info: np.ndarray, ledger: np.ndarray,
 ) -> int:
     """Advance ``(u, v)`` in place until ``t`` reaches ``target``, a limit, or the static state.
+
+    Called with a constant ``model`` (the per-model entry points of :data:`ADVANCE`): numba then
+    compiles the loop for that model alone, and only for the models a run uses.
 
     Parameters
     ----------
@@ -64,31 +77,6 @@ def advance(
         check's code in ``info[6]``, the last step tried in ``ledger[1]``; ``(u, v)`` as before
         the failed step).
     """
-    # one compiled loop per model: the code must be a constant where it is passed on (no
-    # ``*args``), or the choice of model stays inside the loops (see continuum1d.tendency)
-    if model == HK:
-        return _advance(HK, u, v, f, dx, alpha, coef, gamma, stages, target,
-                        t_tol, cfl, dt_max, max_halvings, step_limit, max_bound, tol, still,
-                        enforce, source_zero, measure, source_sum, work, scratch, info, ledger)
-    if model == MODIFIED:
-        return _advance(MODIFIED, u, v, f, dx, alpha, coef, gamma, stages, target,
-                        t_tol, cfl, dt_max, max_halvings, step_limit, max_bound, tol, still,
-                        enforce, source_zero, measure, source_sum, work, scratch, info, ledger)
-    if model == BCRE:
-        return _advance(BCRE, u, v, f, dx, alpha, coef, gamma, stages, target,
-                        t_tol, cfl, dt_max, max_halvings, step_limit, max_bound, tol, still,
-                        enforce, source_zero, measure, source_sum, work, scratch, info, ledger)
-    return -1
-
-
-@njit(cache=True)
-def _advance(
-    model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float,
-    coef: float, gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float,
-    dt_max: float, max_halvings: int, step_limit: int, max_bound: float, tol: float,
-    still: float, enforce: int, source_zero: bool, measure: float, source_sum: float,
-    work: np.ndarray, scratch: np.ndarray, info: np.ndarray, ledger: np.ndarray,
-) -> int:
     t = ledger[0]
     steps = int(ledger[2])
     rejected = int(ledger[3])
@@ -155,3 +143,49 @@ def _advance(
     ledger[2] = steps
     ledger[3] = rejected
     return status
+
+
+@njit(cache=True)
+def advance_hk(
+    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
+    gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float, dt_max: float,
+    max_halvings: int, step_limit: int, max_bound: float, tol: float, still: float, enforce: int,
+    source_zero: bool, measure: float, source_sum: float, work: np.ndarray, scratch: np.ndarray,
+    info: np.ndarray, ledger: np.ndarray,
+) -> int:
+    """:func:`_advance` for the model ``hk``."""
+    return _advance(HK, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
+                    dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
+                    source_zero, measure, source_sum, work, scratch, info, ledger)
+
+
+@njit(cache=True)
+def advance_modified(
+    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
+    gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float, dt_max: float,
+    max_halvings: int, step_limit: int, max_bound: float, tol: float, still: float, enforce: int,
+    source_zero: bool, measure: float, source_sum: float, work: np.ndarray, scratch: np.ndarray,
+    info: np.ndarray, ledger: np.ndarray,
+) -> int:
+    """:func:`_advance` for the model ``modified``."""
+    return _advance(MODIFIED, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
+                    dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
+                    source_zero, measure, source_sum, work, scratch, info, ledger)
+
+
+@njit(cache=True)
+def advance_bcre(
+    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
+    gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float, dt_max: float,
+    max_halvings: int, step_limit: int, max_bound: float, tol: float, still: float, enforce: int,
+    source_zero: bool, measure: float, source_sum: float, work: np.ndarray, scratch: np.ndarray,
+    info: np.ndarray, ledger: np.ndarray,
+) -> int:
+    """:func:`_advance` for the model ``bcre``."""
+    return _advance(BCRE, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
+                    dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
+                    source_zero, measure, source_sum, work, scratch, info, ledger)
+
+
+#: The compiled loop of each model code (arguments: those of :func:`_advance` after ``model``).
+ADVANCE = {HK: advance_hk, MODIFIED: advance_modified, BCRE: advance_bcre}

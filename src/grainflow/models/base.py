@@ -129,5 +129,5 @@ class ContinuumModel(Protocol):
         With it the stepper may run whole stretches of steps in its compiled loop
         (:mod:`grainflow.kernels.ssp1d`); the model's :meth:`tendency` and
         :meth:`stable_step` must then be the same kernels
-        (:func:`grainflow.kernels.continuum1d.tendency` and ``stable_step`` with that code).
+        (``grainflow.kernels.continuum1d.TENDENCY[code]`` and ``stable_step`` with that code).
         """

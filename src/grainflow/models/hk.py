@@ -118,9 +118,9 @@ class Line:
 
     def tendency(self, p: Params, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray,
                  dv: np.ndarray) -> float:
-        """:func:`grainflow.kernels.continuum1d.tendency` of the model."""
-        return float(continuum1d.tendency(self.code, u, v, f, self.grid.dx, p.alpha, self.coef,
-                                          p.gamma, du, dv))
+        """The model's kernel of :data:`grainflow.kernels.continuum1d.TENDENCY`."""
+        return float(continuum1d.TENDENCY[self.code](u, v, f, self.grid.dx, p.alpha, self.coef,
+                                                     p.gamma, du, dv))
 
 
 class HadelerKuttler:
