@@ -12,6 +12,8 @@ runs both and compares the states bit for bit).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -24,9 +26,6 @@ __all__ = [
     "LIMIT",
     "REACHED",
     "STATIC",
-    "advance_bcre",
-    "advance_hk",
-    "advance_modified",
 ]
 
 #: Why the loop returned.
@@ -145,47 +144,23 @@ def _advance(
     return status
 
 
-@njit(cache=True)
-def advance_hk(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
-    gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float, dt_max: float,
-    max_halvings: int, step_limit: int, max_bound: float, tol: float, still: float, enforce: int,
-    source_zero: bool, measure: float, source_sum: float, work: np.ndarray, scratch: np.ndarray,
-    info: np.ndarray, ledger: np.ndarray,
-) -> int:
-    """:func:`_advance` for the model ``hk``."""
-    return _advance(HK, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
-                    dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
-                    source_zero, measure, source_sum, work, scratch, info, ledger)
+def _entry(code: int) -> Any:
+    """:func:`_advance` with ``model = code``, a constant of the compiled function."""
 
+    @njit(cache=True)
+    def advance(
+        u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
+        gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float,
+        dt_max: float, max_halvings: int, step_limit: int, max_bound: float, tol: float,
+        still: float, enforce: int, source_zero: bool, measure: float, source_sum: float,
+        work: np.ndarray, scratch: np.ndarray, info: np.ndarray, ledger: np.ndarray,
+    ) -> int:
+        return _advance(code, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
+                        dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
+                        source_zero, measure, source_sum, work, scratch, info, ledger)
 
-@njit(cache=True)
-def advance_modified(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
-    gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float, dt_max: float,
-    max_halvings: int, step_limit: int, max_bound: float, tol: float, still: float, enforce: int,
-    source_zero: bool, measure: float, source_sum: float, work: np.ndarray, scratch: np.ndarray,
-    info: np.ndarray, ledger: np.ndarray,
-) -> int:
-    """:func:`_advance` for the model ``modified``."""
-    return _advance(MODIFIED, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
-                    dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
-                    source_zero, measure, source_sum, work, scratch, info, ledger)
-
-
-@njit(cache=True)
-def advance_bcre(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
-    gamma: float, stages: np.ndarray, target: float, t_tol: float, cfl: float, dt_max: float,
-    max_halvings: int, step_limit: int, max_bound: float, tol: float, still: float, enforce: int,
-    source_zero: bool, measure: float, source_sum: float, work: np.ndarray, scratch: np.ndarray,
-    info: np.ndarray, ledger: np.ndarray,
-) -> int:
-    """:func:`_advance` for the model ``bcre``."""
-    return _advance(BCRE, u, v, f, dx, alpha, coef, gamma, stages, target, t_tol, cfl,
-                    dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
-                    source_zero, measure, source_sum, work, scratch, info, ledger)
+    return advance
 
 
 #: The compiled loop of each model code (arguments: those of :func:`_advance` after ``model``).
-ADVANCE = {HK: advance_hk, MODIFIED: advance_modified, BCRE: advance_bcre}
+ADVANCE = {code: _entry(code) for code in (HK, MODIFIED, BCRE)}
