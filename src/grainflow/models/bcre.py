@@ -47,22 +47,22 @@ class BCRE:
     def __init__(self, params: Params, grid: Grid1D) -> None:
         self.params = params
         self.grid = require_1d(grid, self.name)
-        self.line = Line(self.grid, BCRE_CODE, params.s)
+        self.kernels = Line(self.grid, BCRE_CODE, params.s)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
-        return self.line.stable_step(self.params, u, v)
+        return self.kernels.stable_step(self.params, u, v)
 
     @property
     def kernel_1d(self) -> tuple[int, float] | None:
         """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return self.line.code, self.line.coef
+        return self.kernels.kernel_1d
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with (1.2), (1.1); return the outflow rate over the left edge."""
-        return self.line.tendency(self.params, u, v, f, du, dv)
+        return self.kernels.tendency(self.params, u, v, f, du, dv)
 
 
 def reference_tendency(

@@ -39,7 +39,7 @@ form and the exchange moves matter between the layers of one node, the mass ledg
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -70,45 +70,58 @@ def require_1d(grid: object, name: str) -> Grid1D:
 
 
 class Plane:
-    """What the 2-D kernels of a continuum model need: node kinds, per-row scratch, ``G``.
+    """A 2-D continuum model's compiled kernels with what they need: node kinds, per-row
+    scratch, the approximation of ``G``.
 
     ``gradient`` is ``"norm"`` (upwind ``|grad u|``) or ``"max"`` (the largest directional
     derivative along the mesh directions, the paper's alternative to (8.6)); see docs/2d.md.
+    ``kernel`` is the model's tendency in :mod:`grainflow.kernels.continuum2d`; ``downhill``
+    chooses its transport rate (drops for HK's flux form, rises for the modified model).
     """
 
-    def __init__(self, grid: object, gradient: str) -> None:
+    kernel_1d = None  # no compiled 1-D loop on a 2-D table
+
+    def __init__(self, grid: Grid, gradient: str, kernel: Any, downhill: bool) -> None:
         if gradient not in GRADIENTS:
             raise ScenarioError(f"gradient must be one of {', '.join(GRADIENTS)}, got {gradient!r}")
-        self.kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[attr-defined]
+        self.dx = grid.dx
+        self.kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
         self.rows = np.zeros(self.kinds.shape[0])
         self.use_max = gradient == "max"
+        self.kernel, self.downhill = kernel, downhill
         # one Euler stage raises u by at most (alpha - G)*dx*(dt*gamma*v/dx); with the norm a
         # rise of d lifts G by up to sqrt(2)*d/dx, so the slope bound needs the smaller step
         self.slope_dx_factor = 1.0 if self.use_max else 1.0 / math.sqrt(2.0)
 
-    def stable_step(self, params: Params, dx: float, u: np.ndarray, v: np.ndarray,
-                    downhill: bool) -> float:
+    def stable_step(self, p: Params, u: np.ndarray, v: np.ndarray) -> float:
         """``min(1/rate, dx'/(gamma*max v))``, 2-D transport rate, ``dx' = dx*slope_dx_factor``.
 
         See :func:`grainflow.kernels.continuum1d.step_bound`; ``max v`` is taken on the
         kernels' threads.
         """
-        p = params
-        rate = continuum2d.transport_rate(u, self.kinds, dx, p.alpha, p.gamma, p.beta, downhill,
-                                          self.use_max)
+        rate = continuum2d.transport_rate(u, self.kinds, self.dx, p.alpha, p.gamma, p.beta,
+                                          self.downhill, self.use_max)
         vmax = float(discrete2d.field_max(v, self.rows))
-        return float(continuum1d.step_bound(rate, vmax, dx * self.slope_dx_factor, p.gamma))
+        return float(continuum1d.step_bound(rate, vmax, self.dx * self.slope_dx_factor, p.gamma))
+
+    def tendency(self, p: Params, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray,
+                 dv: np.ndarray) -> float:
+        """The model's 2-D tendency kernel; returns the outflow rate."""
+        return float(self.kernel(u, v, f, self.kinds, self.dx, p.alpha, p.beta, p.gamma,
+                                 self.use_max, du, dv, self.rows))
 
 
 class Line:
-    """What a 1-D continuum model needs of its compiled kernels: its code, ``coef``, scratch.
+    """A 1-D continuum model's compiled kernels: its code, ``coef`` and scratch.
 
     ``coef`` is the model's transport coefficient (``beta``, or the grain speed ``s`` of BCRE);
-    see :mod:`grainflow.kernels.continuum1d`.
+    see :mod:`grainflow.kernels.continuum1d`. ``kernel_1d`` is what the stepper's compiled loop
+    needs (:attr:`grainflow.models.base.ContinuumModel.kernel_1d`).
     """
 
     def __init__(self, grid: Grid1D, code: int, coef: float) -> None:
         self.grid, self.code, self.coef = grid, code, coef
+        self.kernel_1d = (code, coef)
         self.scratch = np.empty(grid.shape[0] + 1)  # the stable step's per-node rates
 
     def stable_step(self, p: Params, u: np.ndarray, v: np.ndarray) -> float:
@@ -139,30 +152,25 @@ class HadelerKuttler:
 
     def __init__(self, params: Params, grid: Grid, gradient: str | None = None) -> None:
         self.params, self.grid = params, grid
-        self.plane = Plane(grid, gradient or params.gradient) if grid.ndim == 2 else None
-        self.line = None if self.plane else Line(require_1d(grid, self.name), HK, params.beta)
+        self.kernels: Line | Plane = (
+            Plane(grid, gradient or params.gradient, continuum2d.hk_tendency, True)
+            if grid.ndim == 2 else Line(require_1d(grid, self.name), HK, params.beta)
+        )
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
-        if self.line is not None:
-            return self.line.stable_step(self.params, u, v)
-        return self.plane.stable_step(self.params, self.grid.dx, u, v, True)  # type: ignore
+        return self.kernels.stable_step(self.params, u, v)
 
     @property
     def kernel_1d(self) -> tuple[int, float] | None:
         """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return None if self.line is None else (self.line.code, self.line.coef)
+        return self.kernels.kernel_1d
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with (1.4), (1.3); return the outflow rate over the edges."""
-        p, q = self.params, self.plane
-        if q is None:
-            return self.line.tendency(p, u, v, f, du, dv)  # type: ignore[union-attr]
-        return float(continuum2d.hk_tendency(
-            u, v, f, q.kinds, self.grid.dx, p.alpha, p.beta, p.gamma, q.use_max, du, dv, q.rows,
-        ))
+        return self.kernels.tendency(self.params, u, v, f, du, dv)
 
 
 # --- NumPy references: the executable specification the compiled kernels are tested against ---

@@ -59,31 +59,25 @@ class ModifiedModel:
 
     def __init__(self, params: Params, grid: Grid, gradient: str | None = None) -> None:
         self.params, self.grid = params, grid
-        self.plane = Plane(grid, gradient or params.gradient) if grid.ndim == 2 else None
-        self.line = None if self.plane else Line(require_1d(grid, self.name), MODIFIED,
-                                                 params.beta)
+        self.kernels: Line | Plane = (
+            Plane(grid, gradient or params.gradient, continuum2d.modified_tendency, False)
+            if grid.ndim == 2 else Line(require_1d(grid, self.name), MODIFIED, params.beta)
+        )
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest forward Euler step keeping ``v >= 0``, ``|u_x| <= alpha``, max(u+v)."""
-        if self.line is not None:
-            return self.line.stable_step(self.params, u, v)
-        return self.plane.stable_step(self.params, self.grid.dx, u, v, False)  # type: ignore
+        return self.kernels.stable_step(self.params, u, v)
 
     @property
     def kernel_1d(self) -> tuple[int, float] | None:
         """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return None if self.line is None else (self.line.code, self.line.coef)
+        return self.kernels.kernel_1d
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with (2.5), (2.4); return the edge flux rate."""
-        p, q = self.params, self.plane
-        if q is None:
-            return self.line.tendency(p, u, v, f, du, dv)  # type: ignore[union-attr]
-        return float(continuum2d.modified_tendency(
-            u, v, f, q.kinds, self.grid.dx, p.alpha, p.beta, p.gamma, q.use_max, du, dv, q.rows,
-        ))
+        return self.kernels.tendency(self.params, u, v, f, du, dv)
 
 
 def reference_tendency(
