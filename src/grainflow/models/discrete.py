@@ -40,11 +40,6 @@ if TYPE_CHECKING:
 __all__ = ["PaperDiscrete", "reference_deposit", "reference_shares", "reference_step"]
 
 
-def field_max(v: np.ndarray, rows: np.ndarray) -> float:
-    """``max(v)`` of a 2-D field on the kernels' threads (a NumPy max is one thread)."""
-    return float(discrete2d.field_max(v, rows))
-
-
 def discrete_stable_step(
     model: PaperDiscrete | ConservativeDiscrete, u: np.ndarray, v: np.ndarray, worst: float,
     from_state: bool = False,
@@ -66,7 +61,8 @@ def discrete_stable_step(
     """
     params, grid = model.params, model.grid
     dx, alpha, gamma, beta = grid.dx, params.alpha, params.gamma, params.beta
-    vmax = field_max(v, model._rows) if v.ndim == 2 else float(v.max())
+    # a 2-D max on the kernels' threads (NumPy's is one thread)
+    vmax = float(discrete2d.field_max(v, model._rows)) if v.ndim == 2 else float(v.max())
     dt = 1.0 / (gamma * alpha)
     if vmax > 0.0:
         dt = min(dt, dx / (gamma * vmax))
