@@ -14,7 +14,8 @@ Sections:
              numba cache (the first compiles, the second must load the compiled kernels).
 ``1d``       the 1-D discrete kernels with the stepper's check, the NumPy reference of the same
              step, the whole stepper, and the stepper's overhead per step.
-``steps``    the adaptive stepper's step count against the largest stable fixed step.
+``steps``    the adaptive stepper's step count against the largest stable fixed step, under
+             the three readings of :data:`READINGS`.
 ``threads``  where a second thread starts to pay on the 2-D kernels (small tables).
 ``2d``       the 2-D discrete kernels with the stepper's check against the fused C loop of
              ``c_reference/step2d.c`` (built here with the system compiler, ``-O3``, and with
@@ -306,61 +307,111 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 # --- section: steps (adaptive vs largest stable fixed step) ---------------------------------
 
 
-def fixed_step_ok(scenario: Any, dt: float, t_final: float, within_bound: bool = False) -> bool:
-    """Whether fixed steps of ``dt`` reach ``t_final`` with every step passing the checks.
+#: The readings of "the largest stable fixed step" (see docs/performance.md):
+#: ``checks``  every step's result passes the checks of Section 5;
+#: ``strong``  and the step keeps the scheme's strong stability: each forward Euler part of an
+#:             SSP stage keeps ``v >= 0`` (continuum models), the step is within the exact
+#:             transport rate of the current state, a convex combination (discrete models);
+#: ``bound``   and the step is within the model's own ``stable_step`` (``cfl = 1``).
+READINGS = ("checks", "strong", "bound")
 
-    Each step is made as the stepper makes it (``stepping._Advance``: the model's step, or the
-    SSP stages of a continuum model; the level of Property 5.1 passed when nothing pours).
-    ``within_bound`` also asks every step to be within the model's ``stable_step`` (``cfl = 1``).
-    """
-    from grainflow import stepping
-    from grainflow.kernels import checks
-    from grainflow.simulation import prepare
 
-    model, state, control = prepare(scenario)
-    grid = scenario.grid
-    u, v = state.u, state.v
-    source = scenario.source()
-    f = source.at(0.0)
-    advance = stepping._Advance(model, u.shape, control.scheme)
-    if source.is_zero:
-        advance.bound = state.max_bound
-    un, vn = np.empty_like(u), np.empty_like(v)
-    info = np.zeros(8)
-    check: Callable[..., int] = checks.check_1d
-    if u.ndim == 2:
-        check = partial(checks.check_2d, kinds=grid.kinds)
-    scale = max(state.max_bound, scenario.params.alpha * grid.length)
-    tol = 1e-12 * scale
-    enforce = enforce_bits(model, source.is_zero)
-    steps = math.ceil(t_final / dt - 1e-9)
-    with np.errstate(all="ignore"):
-        for _ in range(steps):
-            if within_bound and dt > model.stable_step(u, v):
+class FixedRun:
+    """Fixed steps of one scenario, made as the stepper makes them (``stepping._Advance``)."""
+
+    def __init__(self, scenario: Any) -> None:
+        from grainflow import stepping
+        from grainflow.kernels import checks
+        from grainflow.simulation import prepare
+
+        self.model, state, control = prepare(scenario)
+        self.scenario, self.grid = scenario, scenario.grid
+        self.u0, self.v0, self.max_bound = state.u, state.v, state.max_bound
+        source = scenario.source()
+        self.f = source.at(0.0)
+        self.advance = stepping._Advance(self.model, state.u.shape, control.scheme)
+        if source.is_zero:  # the level of Property 5.1, passed when nothing pours
+            self.advance.bound = state.max_bound
+        self.check: Callable[..., int] = checks.check_1d
+        if state.u.ndim == 2:
+            self.check = partial(checks.check_2d, kinds=self.grid.kinds)
+        self.tol = 1e-12 * max(state.max_bound, scenario.params.alpha * self.grid.length)
+        self.enforce = enforce_bits(self.model, source.is_zero)
+
+    def strongly_stable(self, u: np.ndarray, v: np.ndarray, dt: float) -> bool:
+        """Whether a step of ``dt`` from ``(u, v)`` keeps the scheme's strong stability."""
+        from grainflow.kernels.stages import ssp_stage
+        from grainflow.models.discrete import discrete_stable_step
+
+        model, adv = self.model, self.advance
+        if adv.discrete:
+            worst = (2.0 if u.ndim == 1 else 4.0) if model.name == "discrete" else 1.0
+            return dt <= discrete_stable_step(model, u, v, worst, from_state=True)
+        su, sv = np.empty_like(u), np.empty_like(v)
+        cu, cv = u, v
+        for a, b in adv.stages:  # the stages of _Advance, each forward Euler part checked
+            model.tendency(cu, cv, self.f, adv.du, adv.dv)
+            if float((cv + dt * adv.dv).min()) < -self.tol:
                 return False
-            out = advance(u, v, f, dt, un, vn)
-            if out < 0.0:
-                return False
-            if check(u, v, un, vn, grid.dx, scenario.params.alpha, state.max_bound, tol,
-                     enforce, info):
-                return False
-            u, un = un, u
-            v, vn = vn, v
-    return True
+            ssp_stage(a, b, dt, u.reshape(-1), v.reshape(-1), cu.reshape(-1), cv.reshape(-1),
+                      adv.du.reshape(-1), adv.dv.reshape(-1), su.reshape(-1), sv.reshape(-1))
+            cu, cv = su, sv
+        return True
+
+    def ok(self, dt: float, t_final: float, reading: str = "checks") -> bool:
+        """Whether fixed steps of ``dt`` reach ``t_final``, each step valid by ``reading``."""
+        u, v = self.u0.copy(), self.v0.copy()
+        un, vn = np.empty_like(u), np.empty_like(v)
+        info = np.zeros(8)
+        with np.errstate(all="ignore"):
+            for _ in range(math.ceil(t_final / dt - 1e-9)):
+                if reading == "bound" and dt > self.model.stable_step(u, v):
+                    return False
+                if reading == "strong" and not self.strongly_stable(u, v, dt):
+                    return False
+                if self.advance(u, v, self.f, dt, un, vn) < 0.0:
+                    return False
+                if self.check(u, v, un, vn, self.grid.dx, self.scenario.params.alpha,
+                              self.max_bound, self.tol, self.enforce, info):
+                    return False
+                u, un = un, u
+                v, vn = vn, v
+        return True
+
+    def growth(self, dt: float, t_final: float, eps: float = 1e-10) -> float:
+        """Largest ``|delta|/eps`` over the run of fixed steps, ``delta`` the difference that a
+        seeded perturbation of size ``eps`` of the rolling layer (where it is positive) makes:
+        about 1 or less where the step is linearly stable, growing where it is not."""
+        rng = np.random.default_rng(20261213)
+        a = [self.u0.copy(), self.v0.copy()]
+        b = [self.u0.copy(), self.v0 + eps * rng.random(self.v0.shape) * (self.v0 > 0)]
+        un, vn = np.empty_like(self.u0), np.empty_like(self.v0)
+        worst = 0.0
+        with np.errstate(all="ignore"):
+            for _ in range(math.ceil(t_final / dt - 1e-9)):
+                for s in (a, b):
+                    self.advance(s[0], s[1], self.f, dt, un, vn)
+                    s[0], un = un, s[0]
+                    s[1], vn = vn, s[1]
+                diff = max(float(np.abs(a[0] - b[0]).max()), float(np.abs(a[1] - b[1]).max()))
+                if not math.isfinite(diff):
+                    return math.inf
+                worst = max(worst, diff / eps)
+        return worst
 
 
-def largest_fixed_step(scenario: Any, t_final: float, steps: int, within_bound: bool,
+def largest_fixed_step(run: FixedRun, t_final: float, steps: int, reading: str,
                        rounds: int) -> float:
-    """The largest fixed step for which :func:`fixed_step_ok` holds, by bisection."""
+    """The largest fixed step for which :meth:`FixedRun.ok` holds, by bisection."""
     lo = t_final / steps / 4
-    while not fixed_step_ok(scenario, lo, t_final, within_bound):
+    while not run.ok(lo, t_final, reading):
         lo /= 2
     hi = lo * 2
-    while fixed_step_ok(scenario, hi, t_final, within_bound):
+    while run.ok(hi, t_final, reading):
         lo, hi = hi, hi * 2
     for _ in range(rounds):
         mid = math.sqrt(lo * hi)
-        lo, hi = (mid, hi) if fixed_step_ok(scenario, mid, t_final, within_bound) else (lo, mid)
+        lo, hi = (mid, hi) if run.ok(mid, t_final, reading) else (lo, mid)
     return lo
 
 
@@ -382,20 +433,21 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
             steps, rejected = int(ds.attrs["steps"]), int(ds.attrs["rejected_steps"])
             t_final = float(ds.attrs["static_time"]) if ds.attrs["static"] else float(
                 ds["time"][-1])
-            ratios = []
-            for within in (False, True):
-                lo = largest_fixed_step(sc, t_final, steps, within, 10 if args.quick else 16)
+            run = FixedRun(sc)
+            parts = []
+            for reading in READINGS:
+                lo = largest_fixed_step(run, t_final, steps, reading, 10 if args.quick else 16)
                 fixed = math.ceil(t_final / lo - 1e-9)
-                ratios.append(((steps + rejected) / fixed, lo, fixed))
-            (ratio, lo, fixed), (ratio_b, lo_b, fixed_b) = ratios
+                ratio = (steps + rejected) / fixed
+                verdict = "met" if ratio <= 1.25 else "MISSED"
+                grow = run.growth(lo, t_final)
+                parts.append(f"{reading}: step {lo:.4g}, {fixed} steps, ratio {ratio:.2f} "
+                             f"({verdict}), perturbation growth {grow:.3g}")
             rows.append(row("steps", f"{label}, {model}: adaptive vs fixed", grid,
                             steps=steps + rejected,
                             note=f"{steps} accepted + {rejected} rejected to t={t_final:.4g}; "
-                                 f"largest fixed step that passes every check {lo:.4g} -> "
-                                 f"{fixed} steps, ratio {ratio:.2f} (target <= 1.25: "
-                                 f"{'met' if ratio <= 1.25 else 'MISSED'}); largest fixed step "
-                                 f"also within stable_step {lo_b:.4g} -> {fixed_b} steps, ratio "
-                                 f"{ratio_b:.2f}"))
+                                 "largest fixed step valid by " + "; ".join(parts)
+                                 + " (target <= 1.25)"))
     return rows
 
 
