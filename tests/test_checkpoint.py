@@ -264,3 +264,27 @@ def test_cli_run_zarr_and_resume(tmp_path: Path) -> None:
                                  "--resume"])
     assert again.exit_code == 0, again.output
     _assert_same_run(open_result(store), simulate(_poured()))
+
+
+def test_sigterm_checkpoints_and_exits_with_143(tmp_path: Path) -> None:
+    scenario_file = tmp_path / "long.toml"
+    scenario_file.write_text(LONG)
+    store = tmp_path / "long.zarr"
+    cmd = [sys.executable, "-m", "grainflow.cli", "run", str(scenario_file), "--out", str(store),
+           "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while not (store / "zarr.json").exists():
+            assert proc.poll() is None, proc.stderr.read().decode()  # type: ignore[union-attr]
+            assert time.monotonic() < deadline, "the run made no store"
+            time.sleep(0.02)
+        time.sleep(0.3)  # let it save a few frames
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM
+    lines = err.decode().strip().splitlines()
+    assert len(lines) == 1 and "interrupted by SIGTERM" in lines[0], lines
+    ck = checkpoint.read(checkpoint_path(store))  # taken as the run stopped
+    assert open_result(store).sizes["time"] == ck.frames >= 1

@@ -1,13 +1,15 @@
 """The ``grainflow`` command line: a thin layer over the Python API.
 
 Every command turns bad input into one line on stderr and a non-zero exit status (2 for a bad
-scenario or argument, 1 for a run that could not finish); heavy libraries are imported inside
+scenario or argument, 1 for a run that could not finish, 128 + the signal for a run a signal
+interrupted: 130 for Ctrl-C, 143 for SIGTERM); heavy libraries are imported inside
 the commands so that ``grainflow --help`` is fast.
 """
 
 from __future__ import annotations
 
 import functools
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +23,11 @@ from grainflow import __version__
 def _fail(message: str, code: int = 2) -> NoReturn:
     click.echo(f"error: {message}", err=True)
     sys.exit(code)
+
+
+def _exit_code(exc: Any) -> int:
+    """``128 + signal`` for a run a signal interrupted (130 for Ctrl-C, 143 for SIGTERM), else 1."""
+    return 128 + int(exc.signal) if getattr(exc, "signal", None) else 1
 
 
 #: Figure files matplotlib writes, and result files grainflow writes, by suffix.
@@ -204,7 +211,7 @@ def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
         kept = ""
         if out is not None and exc.partial is not None and exc.partial.sizes.get("time", 0):
             kept = f"; {exc.partial.sizes['time']} saved frames kept in {out}"
-        _fail(f"{label}: {exc}{kept}", code=130 if "interrupted" in str(exc) else 1)
+        _fail(f"{label}: {exc}{kept}", code=_exit_code(exc))
     progress.close()
     return ds
 
@@ -585,7 +592,8 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
     except ScenarioError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
-        _fail(f"sweep interrupted; finished runs are kept in {out} (run again to resume)", 130)
+        _fail(f"sweep interrupted; finished runs are kept in {out} (run again to resume)",
+              128 + signal.SIGINT)
     statuses = [str(v) for v in index["status"].values.ravel()]
     counts = {k: statuses.count(k) for k in dict.fromkeys(statuses)}
     click.echo(f"{len(statuses)} runs: " + ", ".join(f"{n} {k}" for k, n in counts.items()))
@@ -628,7 +636,7 @@ def _run_study(fn: Any, *args: Any, **kwargs: Any) -> Any:
     except ScenarioError as exc:
         _fail(str(exc))
     except SimulationError as exc:
-        _fail(str(exc), code=130 if "interrupted" in str(exc) else 1)
+        _fail(str(exc), code=_exit_code(exc))
 
 
 @main.command()

@@ -21,8 +21,12 @@ class SimulationError(RuntimeError):
     ----------
     partial
         The :class:`xarray.Dataset` of every frame saved before the failure, or ``None``.
+    signal
+        The number of the signal that interrupted the run (``SIGINT`` for Ctrl-C), or ``None``
+        when the run failed on its own. The command line exits with ``128 + signal``.
     """
 
-    def __init__(self, message: str, partial: Any = None) -> None:
+    def __init__(self, message: str, partial: Any = None, signal: int | None = None) -> None:
         super().__init__(message)
         self.partial = partial
+        self.signal = signal

@@ -307,7 +307,7 @@ def simulate(
             save_checkpoint(s)
         return False
 
-    def failed(status: str, message: str) -> SimulationError:
+    def failed(status: str, message: str, signum: int | None = None) -> SimulationError:
         wall = time.perf_counter() - start
         if isinstance(sink, ZarrWriter):
             assert path is not None
@@ -320,7 +320,7 @@ def simulate(
             partial = sink.dataset(attrs(wall, None, status))
             if path is not None and len(sink):
                 write(partial, path)
-        return SimulationError(message, partial=partial)
+        return SimulationError(message, partial=partial, signal=signum)
 
     outcome: Outcome | None = None
     try:
@@ -334,12 +334,12 @@ def simulate(
         raise failed(f"failed: {exc}", str(exc)) from None
     except KeyboardInterrupt:
         message = f"interrupted at t={state.t:.6g}"
-        raise failed(message, message) from None
+        raise failed(message, message, signal.SIGINT) from None
     if outcome.status == "stopped":
         name = signal.Signals(stop.signal).name if stop.signal is not None else "signal"
         kept = " (checkpoint kept: resume it)" if zarr_out else ""
         message = f"interrupted by {name} at t={state.t:.6g}{kept}"
-        raise failed(f"interrupted at t={state.t:.6g}", message)
+        raise failed(f"interrupted at t={state.t:.6g}", message, stop.signal)
     wall = time.perf_counter() - start
     if outcome.status == "max_steps" and (len(sink) == 0 or _last_time(sink) < state.t):
         record(state)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import signal
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -117,7 +118,7 @@ def run_all(
         rows = run_many(scenarios, scheduler=scheduler, workers=workers, keep=True,
                         on_result=done)
     except KeyboardInterrupt:
-        raise SimulationError("interrupted") from None
+        raise SimulationError("interrupted", signal=signal.SIGINT) from None
     for row in rows:
         if row["status"] == "invalid":
             raise ScenarioError(row["error"])
