@@ -292,8 +292,9 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
         tiny_stepper.ds = simulate(  # type: ignore[attr-defined]
             pile_1d(tiny, "discrete", max_steps=count, t_end=1e6, source="0.1"))
 
-    best = interleaved({"kernel": case, "stepper": tiny_stepper},
-                       {"kernel": k_count, "stepper": 2000}, args.repeats)
+    counts = {"kernel": k_count, "stepper": 2000}
+    best = interleaved({"kernel": case, "stepper": tiny_stepper}, counts, args.repeats)
+    k_count = counts["kernel"]  # the warm-up round may have lengthened it
     ds = tiny_stepper.ds  # type: ignore[attr-defined]
     per_step = float(ds.attrs["wall_seconds"]) / int(ds.attrs["steps"])
     overhead = per_step - best["kernel"] / k_count
@@ -702,13 +703,14 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
         u, v = 0.5 * (u + u1 + dt * du), 0.5 * (v + v1 + dt * dv)
     pp(100)
     diff = max(float(np.abs(state.data[0] - u).max()), float(np.abs(state.data[1] - v).max()))
-    best = interleaved({"gf": gf, "pp": pp}, {"gf": steps, "pp": steps}, args.repeats)
+    counts = {"gf": steps, "pp": steps}  # the warm-up round may lengthen a short variant
+    best = interleaved({"gf": gf, "pp": pp}, counts, args.repeats)
     ds = gf.ds  # type: ignore[attr-defined]
     g_steps = int(ds.attrs["steps"])
     g_rate = g_steps * nodes / float(ds.attrs["wall_seconds"]) / 1e6
-    p_rate = steps * nodes / best["pp"] / 1e6
+    p_rate = counts["pp"] * nodes / best["pp"] / 1e6
     solve_wall, _ = pypde_hk.solve(n, u0, v0, dt, steps, source=src)
-    compile_s = solve_wall - best["pp"]
+    compile_s = solve_wall - best["pp"] * steps / counts["pp"]
     py_steps, py_seconds = python_loop_run(pile_1d(n, "hk", max_steps=steps // 4, t_end=1e3,
                                                    source=str(src)))
     py_rate = py_steps * nodes / py_seconds / 1e6
@@ -716,9 +718,9 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
         row("hk", "grainflow hk (SSPRK2, whole stepper)", str(n), threads=1, steps=g_steps,
             seconds=float(ds.attrs["wall_seconds"]), mcups=g_rate, vs_pypde=g_rate / p_rate,
             note="target >= 1.3x py-pde: " + ("met" if g_rate >= 1.3 * p_rate else "MISSED")
-            + ("" if g_steps == steps else f" (static after {g_steps} steps)")),
-        row("hk", "py-pde custom numba PDE (SSPRK2, fixed dt)", str(n), threads=1, steps=steps,
-            seconds=best["pp"], mcups=p_rate, vs_pypde=1.0,
+            + ("" if g_steps == counts["gf"] else f" (static after {g_steps} steps)")),
+        row("hk", "py-pde custom numba PDE (SSPRK2, fixed dt)", str(n), threads=1,
+            steps=counts["pp"], seconds=best["pp"], mcups=p_rate, vs_pypde=1.0,
             note=f"compiled loop, compilation excluded; one solve() costs {compile_s:.1f} s "
                  f"more (it recompiles on every solve); same scheme: differs from grainflow's "
                  f"tendency by {diff:.1e} after 100 steps"),
