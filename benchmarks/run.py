@@ -167,23 +167,12 @@ def has_2d() -> bool:
         return False
 
 
-def enforce_bits(model: Any, source_is_zero: bool = True) -> int:
-    from grainflow.stepping import _ENFORCE_BITS, checks
-
-    bits = 0
-    for name in model.guarantees:
-        bits |= _ENFORCE_BITS[name]
-    if not source_is_zero:
-        bits &= ~checks.ENFORCE_MAX
-    return bits
-
-
 class KernelCase:
     """One model's step plus the stepper's check, repeated from a fixed state."""
 
     def __init__(self, scenario: Any) -> None:
-        from grainflow.kernels import checks
         from grainflow.simulation import prepare
+        from grainflow.stepping import step_check
 
         self.model, state, control = prepare(scenario)
         self.grid = scenario.grid
@@ -193,9 +182,8 @@ class KernelCase:
         self.info = np.zeros(8)
         self.dt = control.cfl * self.model.stable_step(self.u, self.v)
         self.max_bound = state.max_bound
-        self.tol = 1e-12 * max(state.max_bound, scenario.params.alpha * self.grid.length)
-        self.enforce = enforce_bits(self.model)
-        self.check = checks.check_1d if self.u.ndim == 1 else checks.check_2d
+        self.check, self.enforce, self.tol, _ = step_check(self.model, state, scenario.source(),
+                                                           self.grid)
         self.alpha = scenario.params.alpha
 
     def __call__(self, count: int = 1) -> int:
@@ -322,7 +310,6 @@ class FixedRun:
 
     def __init__(self, scenario: Any) -> None:
         from grainflow import stepping
-        from grainflow.kernels import checks
         from grainflow.simulation import prepare
 
         self.model, state, control = prepare(scenario)
@@ -333,11 +320,8 @@ class FixedRun:
         self.advance = stepping._Advance(self.model, state.u.shape, control.scheme)
         if source.is_zero:  # the level of Property 5.1, passed when nothing pours
             self.advance.bound = state.max_bound
-        self.check: Callable[..., int] = checks.check_1d
-        if state.u.ndim == 2:
-            self.check = partial(checks.check_2d, kinds=self.grid.kinds)
-        self.tol = 1e-12 * max(state.max_bound, scenario.params.alpha * self.grid.length)
-        self.enforce = enforce_bits(self.model, source.is_zero)
+        self.check, self.enforce, self.tol, _ = stepping.step_check(self.model, state, source,
+                                                                    self.grid)
 
     def strongly_stable(self, u: np.ndarray, v: np.ndarray, dt: float) -> bool:
         """Whether a step of ``dt`` from ``(u, v)`` keeps the scheme's strong stability."""

@@ -24,7 +24,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -32,7 +32,10 @@ from grainflow.kernels import checks, ssp1d
 from grainflow.kernels.stages import ssp_stage
 from grainflow.scenario import Source
 
-__all__ = ["BURST", "SCHEMES", "Control", "Outcome", "RunState", "StepFailure", "evolve"]
+__all__ = [
+    "BURST", "SCHEMES", "Control", "Outcome", "RunState", "StepCheck", "StepFailure", "evolve",
+    "step_check",
+]
 
 #: Most steps the compiled loop makes before it hands back (progress, Ctrl-C, checkpoints).
 BURST = 2048
@@ -129,6 +132,38 @@ class _Advance:
         return outflow
 
 
+class StepCheck(NamedTuple):
+    """How the stepper checks a tentative step (see :func:`step_check`)."""
+
+    check: Callable[..., int]
+    enforce: int
+    tol: float
+    still: float
+
+
+def step_check(model: object, state: RunState, source: Source, grid: object) -> StepCheck:
+    """The check the stepper applies to every tentative step of ``model`` on ``grid``.
+
+    ``check`` is :func:`grainflow.kernels.checks.check_1d` or ``check_2d`` with the table's node
+    kinds; ``enforce`` the bits of the model's guarantees (Property 5.1 only when nothing
+    pours); ``tol`` the round-off allowed in a check and ``still`` the change below which the
+    state counts as static, both relative to ``max(max(u+v), alpha*length)``.
+    """
+    enforce = 0
+    for name in model.guarantees:  # type: ignore[attr-defined]
+        enforce |= _ENFORCE_BITS[name]
+    if not source.is_zero:
+        enforce &= ~checks.ENFORCE_MAX  # Property 5.1 holds without a source only
+    alpha = model.params.alpha  # type: ignore[attr-defined]
+    scale = max(state.max_bound, alpha * grid.length)  # type: ignore[attr-defined]
+    check: Callable[..., int]
+    if state.u.ndim == 1:
+        check = checks.check_1d
+    else:  # the check must know the table's walls: no slope is taken toward one
+        check = functools.partial(checks.check_2d, kinds=grid.kinds)  # type: ignore[attr-defined]
+    return StepCheck(check, enforce, 1e-12 * scale, 1e-14 * scale)
+
+
 def evolve(
     model: object,
     state: RunState,
@@ -176,23 +211,11 @@ def evolve(
     dx = grid.dx  # type: ignore[attr-defined]
     save = control.save_times
     advance = _Advance(model, state.u.shape, control.scheme)
-    enforce = 0
-    for name in model.guarantees:  # type: ignore[attr-defined]
-        enforce |= _ENFORCE_BITS[name]
-    if not source.is_zero:
-        enforce &= ~checks.ENFORCE_MAX  # Property 5.1 holds without a source only
-    else:
+    if source.is_zero:
         advance.bound = state.max_bound
-    scale = max(state.max_bound, params.alpha * grid.length)  # type: ignore[attr-defined]
-    tol = 1e-12 * scale
-    still = 1e-14 * scale
+    check, enforce, tol, still = step_check(model, state, source, grid)
     u_new, v_new = np.empty_like(state.u), np.empty_like(state.v)
     info = np.zeros(8)
-    check: Callable[..., int]
-    if state.u.ndim == 1:
-        check = checks.check_1d
-    else:  # the check must know the table's walls: no slope is taken toward one
-        check = functools.partial(checks.check_2d, kinds=grid.kinds)  # type: ignore[attr-defined]
     measure = grid.cell_measure  # type: ignore[attr-defined]
     t_last = save[-1]
 
