@@ -13,11 +13,14 @@ import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import click
 
 from grainflow import __version__
+
+if TYPE_CHECKING:
+    from grainflow.errors import SimulationError
 
 
 def _fail(message: str, code: int = 2) -> NoReturn:
@@ -25,9 +28,9 @@ def _fail(message: str, code: int = 2) -> NoReturn:
     sys.exit(code)
 
 
-def _exit_code(exc: Any) -> int:
+def _exit_code(exc: SimulationError) -> int:
     """``128 + signal`` for a run a signal interrupted (130 for Ctrl-C, 143 for SIGTERM), else 1."""
-    return 128 + int(exc.signal) if getattr(exc, "signal", None) else 1
+    return 1 if exc.signal is None else 128 + int(exc.signal)
 
 
 #: Figure files matplotlib writes, and result files grainflow writes, by suffix.
