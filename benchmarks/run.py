@@ -299,8 +299,11 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 #: The readings of "the largest stable fixed step" (see docs/performance.md):
 #: ``checks``  every step's result passes the checks of Section 5;
 #: ``strong``  and the step keeps the scheme's strong stability: each forward Euler part of an
-#:             SSP stage keeps ``v >= 0`` (continuum models), the step is within the exact
-#:             transport rate of the current state, a convex combination (discrete models);
+#:             SSP stage is within the model's ``stable_step`` at the state that part starts
+#:             from (continuum models); the step is within the exact transport rate of the
+#:             current state, ``models.discrete.transport_rate``, without the cap at one
+#:             critical neighbour that ``stable_step`` adds (discrete models): each update a
+#:             convex combination;
 #: ``bound``   and the step is within the model's own ``stable_step`` (``cfl = 1``).
 READINGS = ("checks", "strong", "bound")
 
@@ -326,18 +329,21 @@ class FixedRun:
     def strongly_stable(self, u: np.ndarray, v: np.ndarray, dt: float) -> bool:
         """Whether a step of ``dt`` from ``(u, v)`` keeps the scheme's strong stability."""
         from grainflow.kernels.stages import ssp_stage
-        from grainflow.models.discrete import discrete_stable_step
+        from grainflow.models.discrete import transport_rate
 
         model, adv = self.model, self.advance
-        if adv.discrete:
-            worst = (2.0 if u.ndim == 1 else 4.0) if model.name == "discrete" else 1.0
-            return dt <= discrete_stable_step(model, u, v, worst, from_state=True)
+        if adv.discrete:  # v* >= 0, (4.4), and the transport a convex combination
+            p, dx, vmax = model.params, self.grid.dx, float(v.max())
+            if dt > 1.0 / (p.gamma * p.alpha) or (vmax > 0.0 and dt > dx / (p.gamma * vmax)):
+                return False
+            rate = transport_rate(model, u, v, dt)
+            return rate <= 0.0 or dt <= dx * dx / (p.beta * rate)
         su, sv = np.empty_like(u), np.empty_like(v)
         cu, cv = u, v
         for a, b in adv.stages:  # the stages of _Advance, each forward Euler part checked
-            model.tendency(cu, cv, self.f, adv.du, adv.dv)
-            if float((cv + dt * adv.dv).min()) < -self.tol:
+            if dt > model.stable_step(cu, cv):  # monotone at the state it starts from
                 return False
+            model.tendency(cu, cv, self.f, adv.du, adv.dv)
             ssp_stage(a, b, dt, u.reshape(-1), v.reshape(-1), cu.reshape(-1), cv.reshape(-1),
                       adv.du.reshape(-1), adv.dv.reshape(-1), su.reshape(-1), sv.reshape(-1))
             cu, cv = su, sv

@@ -39,7 +39,7 @@ def worst_rate(model, two_d: bool) -> float:
 
 
 def state_step(model, u: np.ndarray, v: np.ndarray) -> float:
-    """The state-based bound (measured, not used by the models: docs/models.md)."""
+    """The state-based bound (what the paper variant steps at)."""
     return discrete_stable_step(model, u, v, worst_rate(model, u.ndim == 2), from_state=True)
 
 
@@ -114,8 +114,8 @@ def reference_bound(model, u: np.ndarray, v: np.ndarray) -> float:
         ua, ub = (reference_deposit_2d(u, v, kinds, t, dx, p)[0] for t in (0.0, dt))
         rate = reference_rate_2d(ua, ub, v, kinds, dx, p.alpha, model.conservative)
     worst = 1.0 if model.conservative else (2.0 if u.ndim == 1 else 4.0)
-    rate = min(rate, worst * p.alpha * dx)
-    return min(dt, dx * dx / (p.beta * rate)) if rate > 0.0 else dt
+    rate = min(max(rate, p.alpha * dx), worst * p.alpha * dx)  # one critical nb .. worst case
+    return min(dt, dx * dx / (p.beta * rate))
 
 
 def states(rng: np.random.Generator, count: int, two_d: bool):
@@ -161,9 +161,12 @@ def test_bound_is_never_below_the_worst_case(rng, cls, two_d) -> None:
     for grid, p, u, v in states(rng, 40, two_d):
         model = cls(p, grid)
         dt, old = state_step(model, u, v), worst_case_step(model, v)
-        assert dt >= old
+        assert old <= dt <= max(old, grid.dx / (p.beta * p.alpha))  # at most one critical nb
         larger += dt > old * (1 + 1e-12)
-    assert larger > 0  # the state-based bound does take longer steps
+    if model.conservative:  # its worst case is one critical neighbour: the two limits meet
+        assert larger == 0
+    else:
+        assert larger > 0  # the state-based bound does take longer steps
 
 
 @pytest.mark.parametrize("cls", CLASSES)
@@ -187,14 +190,16 @@ def test_a_step_at_the_bound_passes_the_checks(rng, cls, two_d) -> None:
             code = checks.check_1d(u, v, u_new, v_new, grid.dx, p.alpha, bound, tol, ALL, info)
         passed += code == checks.OK
         total += 1
-    assert passed >= 0.9 * total
+    assert passed == total
 
 
-def test_models_take_the_worst_case_bound(rng) -> None:
-    """The models step at the worst-case rate; the state-based one is never below it."""
+def test_models_take_the_state_based_bound(rng) -> None:
+    """The paper variant steps at the state's rate, the conservative one at its worst case
+    (one critical neighbour, where the two limits of the state's rate meet)."""
     for two_d in (False, True):
         for grid, p, u, v in states(rng, 10, two_d):
             for cls in CLASSES:
                 model = cls(p, grid)
-                assert model.stable_step(u, v) == worst_case_step(model, v)
-                assert state_step(model, u, v) >= worst_case_step(model, v)
+                assert model.stable_step(u, v) == state_step(model, u, v)
+                if model.conservative:
+                    assert model.stable_step(u, v) == worst_case_step(model, v)

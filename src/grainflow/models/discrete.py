@@ -18,9 +18,11 @@ layer::
 plus ``dt*f_i`` from a source. The advective form does not conserve mass (the closing remark of
 Section 7); the loss or gain is reported as ``ledger_error``.
 
-Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx/(2*beta*alpha))`` keeps
+Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))`` keeps
 ``v* >= 0``, the slope bound (4.4) and the upwind update a convex combination (Properties
-5.1-5.4); in 2-D ``dx/(4*beta*alpha)`` takes the place of the last bound. The stepper takes
+5.1-5.4), with ``R`` the largest ``sum r_nb*rise_nb`` of the state (:mod:`grainflow.kernels.
+rates`), held between ``alpha*dx`` (one critical higher neighbour: ``dt <= dx/(beta*alpha)``)
+and the worst case of Remark 4.1, ``2*alpha*dx`` (``4*alpha*dx`` in 2-D). The stepper takes
 ``cfl`` times that and checks every step.
 """
 
@@ -37,27 +39,57 @@ from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
 if TYPE_CHECKING:
     from grainflow.models.discrete_conservative import ConservativeDiscrete
 
-__all__ = ["PaperDiscrete", "reference_deposit", "reference_shares", "reference_step"]
+__all__ = ["PaperDiscrete", "discrete_stable_step", "reference_deposit", "reference_shares",
+           "reference_step", "transport_rate"]
+
+
+def transport_rate(
+    model: PaperDiscrete | ConservativeDiscrete, u: np.ndarray, v: np.ndarray, dt: float,
+    scratch: tuple[np.ndarray, ...] | None = None,
+) -> float:
+    """The transport rate ``R`` of the state (height units) for steps up to ``dt``.
+
+    The largest ``sum r*rise`` over the higher neighbours (paper variant) or ``sum r*drop``
+    over the lower ones (conservative) at the nodes that carry rolling matter
+    (:mod:`grainflow.kernels.rates`), on the two estimates of the new standing layer: the
+    deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity conversions only, which do not shrink
+    with ``dt``) and with ``dt`` (a moving node's deposit grows linearly in it). A step of at
+    most ``dt`` and at most ``dx**2/(beta*R)`` makes the transport a convex combination.
+    ``scratch`` holds the two estimates, ``v*`` and (2-D) the per-row maxima; without it they
+    are allocated.
+    """
+    grid, params = model.grid, model.params
+    dx, alpha, gamma = grid.dx, params.alpha, params.gamma
+    if scratch is None:
+        scratch = (*(np.empty(grid.shape) for _ in range(3)), np.empty(grid.shape[0]))
+    ua, ub, vs, rows = scratch
+    eps = TIE_RTOL * alpha * dx
+    conservative = model.conservative
+    if u.ndim == 2:
+        kinds = model._kinds
+        discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
+        discrete2d.deposit(u, v, kinds, dt, dx, alpha, gamma, eps, ub, vs)
+        return float((rates.rate_conservative_2d if conservative else rates.rate_paper_2d)(
+            ua, ub, v, kinds, dx, alpha, rows))
+    discrete1d.deposit(u, v, 0.0, dx, alpha, gamma, eps, ua, vs)
+    discrete1d.deposit(u, v, dt, dx, alpha, gamma, eps, ub, vs)
+    return float((rates.rate_conservative_1d if conservative else rates.rate_paper_1d)(
+        ua, ub, v, dx, alpha))
 
 
 def discrete_stable_step(
     model: PaperDiscrete | ConservativeDiscrete, u: np.ndarray, v: np.ndarray, worst: float,
-    from_state: bool = False,
+    from_state: bool = False, scratch: tuple[np.ndarray, ...] | None = None,
 ) -> float:
     """Step bound shared by both discrete variants (see the module Notes).
 
-    ``min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))`` with ``R`` the transport rate of
-    the current state (:mod:`grainflow.kernels.rates`): the largest ``sum r*rise`` over the
-    higher neighbours (paper variant) or ``sum r*drop`` over the lower ones (conservative), at
-    the nodes that carry rolling matter, each rise or drop clipped at ``alpha*dx``. The slopes
-    that decide transport are those of the new standing layer, so ``R`` is the larger of its
-    values on two estimates of it: the deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity
-    conversions only, which do not shrink with ``dt``) and with the largest step the other two
-    bounds allow (a moving node's deposit grows linearly in ``dt``). ``worst`` is the rate of
-    Remark 4.1, ``R <= worst*alpha*dx``; the step is never below the worst-case one. With
-    ``from_state=False`` (what the models use, see docs/models.md) the rate is that worst case,
-    ``dx/(worst*beta*alpha)``; the state-based path allocates its buffers per call, since no
-    run takes it.
+    ``min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))``. ``R`` is the transport rate:
+    with ``from_state=False`` the worst case of Remark 4.1, ``worst*alpha*dx``; with
+    ``from_state=True`` the rate of the current state (:func:`transport_rate`, for steps up to
+    the other two bounds), held between one critical neighbour and the worst case,
+    ``alpha*dx <= R <= worst*alpha*dx``: the step is never longer than one critical neighbour
+    allows (``dt ~ dx``, also on a table where nothing rolls yet) and never shorter than the
+    worst case. ``scratch`` is passed to :func:`transport_rate`.
     """
     params, grid = model.params, model.grid
     dx, alpha, gamma, beta = grid.dx, params.alpha, params.gamma, params.beta
@@ -69,26 +101,12 @@ def discrete_stable_step(
     if beta <= 0.0:
         return dt
     worst_dt = dx / (worst * beta * alpha)
-    if not from_state or vmax <= 0.0:
+    if not from_state or vmax <= 0.0 or worst <= 1.0:  # at worst = 1 the two limits meet
         return min(dt, worst_dt)
-    ua, ub, vs = (np.empty(grid.shape) for _ in range(3))
-    rows = np.empty(grid.shape[0])
-    eps = TIE_RTOL * alpha * dx
-    conservative = model.conservative
-    if u.ndim == 2:
-        kinds = model._kinds
-        discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
-        discrete2d.deposit(u, v, kinds, dt, dx, alpha, gamma, eps, ub, vs)
-        rate = (rates.rate_conservative_2d if conservative else rates.rate_paper_2d)(
-            ua, ub, v, kinds, dx, alpha, rows)
-    else:
-        discrete1d.deposit(u, v, 0.0, dx, alpha, gamma, eps, ua, vs)
-        discrete1d.deposit(u, v, dt, dx, alpha, gamma, eps, ub, vs)
-        rate = (rates.rate_conservative_1d if conservative else rates.rate_paper_1d)(
-            ua, ub, v, dx, alpha)
-    if rate > 0.0:  # never below the worst case, also not by round-off
-        dt = min(dt, max(dx * dx / (beta * float(rate)), worst_dt))
-    return dt
+    rate = transport_rate(model, u, v, dt, scratch)
+    # between one critical neighbour and the worst case (also against round-off)
+    rate = min(max(rate, alpha * dx), worst * alpha * dx)
+    return min(dt, max(dx * dx / (beta * rate), worst_dt))
 
 
 class PaperDiscrete:
@@ -104,16 +122,19 @@ class PaperDiscrete:
         self.params = params
         self.grid = grid
         self._vs = np.zeros(grid.shape)
+        self._rows = np.zeros(grid.shape[0])
         if grid.ndim == 2:  # Section 8: the 2-D kernels, with the table's node kinds
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
-            self._rows = np.zeros(grid.shape[0])
+        # the stable step's two estimates of the new standing layer; its v* is the step's
+        # (the step writes it before reading it)
+        self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
-        # worst case: up to 2 higher neighbours in 1-D, 4 in 2-D, each at most alpha above.
-        # The state-based rate (from_state=True) is not used: the results of the discrete
-        # models depend on the step sequence (docs/models.md, "Step size").
-        return discrete_stable_step(self, u, v, 2.0 if v.ndim == 1 else 4.0)
+        # the transport rate of the state, between one critical higher neighbour and the worst
+        # case of Remark 4.1 (2 in 1-D, 4 in 2-D, each at most alpha*dx above)
+        return discrete_stable_step(self, u, v, 2.0 if v.ndim == 1 else 4.0, from_state=True,
+                                    scratch=self._scratch)
 
     def step(
         self,

@@ -67,7 +67,8 @@ class ConservativeDiscrete:
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
-        # worst case: the shares sum to 1; the state-based rate is not used (docs/models.md)
+        # worst case: the shares sum to 1, so it is one critical neighbour, the cap of the
+        # state-based rate: the state cannot lengthen the step (docs/models.md)
         return discrete_stable_step(self, u, v, 1.0)
 
     def step(
