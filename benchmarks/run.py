@@ -273,12 +273,12 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
     # the stepper's own cost per step: a tiny mesh, where the kernels cost almost nothing (a
     # source keeps the run from reaching its static state)
     tiny = 16
-    case = KernelCase(pile_1d(tiny, "discrete"))
+    case = KernelCase(pile_1d(tiny, "discrete-conservative"))
     k_count = calibrate(partial(case, 1))
 
     def tiny_stepper(count: int) -> None:
         tiny_stepper.ds = simulate(  # type: ignore[attr-defined]
-            pile_1d(tiny, "discrete", max_steps=count, t_end=1e6, source="0.1"))
+            pile_1d(tiny, "discrete-conservative", max_steps=count, t_end=1e6, source="0.1"))
 
     counts = {"kernel": k_count, "stepper": 2000}
     best = interleaved({"kernel": case, "stepper": tiny_stepper}, counts, args.repeats)
@@ -515,10 +515,11 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
             source = sc.source()
             with gthreads.using(t_max):
                 t = time.perf_counter()
-                evolve(instance, state, source, sc.grid, control, lambda s: None)
+                out = evolve(instance, state, source, sc.grid, control, lambda s: None)
                 w = time.perf_counter() - t
             if w < runs.get(model, (math.inf,))[0]:
-                runs[model] = (w, state.steps, state.rejected)
+                t_run = out.static_time if out.static_time is not None else state.t
+                runs[model] = (w, state.steps, state.rejected, t_run)
         variants[f"whole {model}"] = whole
         counts[f"whole {model}"] = max(10, counts[f"{model}@{t_max}"])
     best = interleaved(variants, counts, repeats)
@@ -532,13 +533,14 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
                         cpu_share=share,
                         note="" if share > 0.85 else f"contended: {share:.0%} of "
                         f"{m['threads']} core(s) during the best repeat"))
-    for model, (w, s, rejected) in runs.items():
+    for model, (w, s, rejected, t_run) in runs.items():
         rate = s * nodes / w / 1e6
         c_key = f"C@{t_max}"
         rows.append(row("2d", f"grainflow {model}, whole stepper", grid, threads=t_max,
                         steps=s, seconds=w, mcups=rate,
                         vs_c=rate / rates[c_key] if c_key in rates else None,
-                        note=f"{rejected} rejected"))
+                        note=f"{rejected} rejected; mean step {t_run / s:.3g} "
+                             f"({t_run / s / (1.0 / n):.3g} dx)"))
     rows.append(row("2d", "worker process peak RSS", grid, mem_mb=rss_mb()))
     return rows
 
