@@ -15,7 +15,8 @@ Sections:
 ``1d``       the 1-D discrete kernels with the stepper's check, the NumPy reference of the same
              step, the whole stepper, and the stepper's overhead per step.
 ``steps``    the adaptive stepper's step count against the largest stable fixed step, under
-             the three readings of :data:`READINGS`.
+             the three readings of :data:`READINGS`, on a 1-D and a 2-D pile and on
+             ``conveyor`` (a source on an empty table).
 ``threads``  where a second thread starts to pay on the 2-D kernels (small tables).
 ``2d``       the 2-D discrete kernels with the stepper's check against the fused C loop of
              ``c_reference/step2d.c`` (built here with the system compiler, ``-O3``, and with
@@ -138,6 +139,16 @@ def pile_1d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0
         "source": {"f": source},
         "run": run,
     })
+
+
+def conveyor_1d(n: int, model: str) -> Any:
+    """The ``conveyor`` example (a source on an empty table; slopes reach the critical one),
+    one frame at the end."""
+    from grainflow.examples import example_path
+    from grainflow.scenario import Scenario
+
+    return Scenario.from_toml(example_path("conveyor")).with_overrides(
+        {"model.name": model, "grid.n": n, "run.save_every": 3.0})
 
 
 def pile_2d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0) -> Any:
@@ -372,7 +383,10 @@ class FixedRun:
     def growth(self, dt: float, t_final: float, eps: float = 1e-10) -> float:
         """Largest ``|delta|/eps`` over the run of fixed steps, ``delta`` the difference that a
         seeded perturbation of size ``eps`` of the rolling layer (where it is positive) makes:
-        about 1 or less where the step is linearly stable, growing where it is not."""
+        about 1 or less where the step is linearly stable, growing where it is not; NaN when
+        nothing rolls at the start."""
+        if not (self.v0 > 0).any():
+            return math.nan  # nothing rolls at the start: nothing to perturb
         rng = np.random.default_rng(20261213)
         a = [self.u0.copy(), self.v0.copy()]
         b = [self.u0.copy(), self.v0 + eps * rng.random(self.v0.shape) * (self.v0 > 0)]
@@ -411,7 +425,7 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
 
     rows: list[Row] = []
     cases: list[tuple[str, str, Callable[[int, str], Any], int]] = [
-        ("1-D pile", "200", pile_1d, 200)]
+        ("1-D pile", "200", pile_1d, 200), ("1-D conveyor", "200", conveyor_1d, 200)]
     if has_2d():
         size = 32 if args.quick else 64
         cases.append(("2-D pile", f"{size}^2", pile_2d, size))
@@ -432,8 +446,9 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
                 ratio = (steps + rejected) / fixed
                 verdict = "met" if ratio <= 1.25 else "MISSED"
                 grow = run.growth(lo, t_final)
+                growth = "n/a" if math.isnan(grow) else f"{grow:.3g}"
                 parts.append(f"{reading}: step {lo:.4g}, {fixed} steps, ratio {ratio:.2f} "
-                             f"({verdict}), perturbation growth {grow:.3g}")
+                             f"({verdict}), perturbation growth {growth}")
             rows.append(row("steps", f"{label}, {model}: adaptive vs fixed", grid,
                             steps=steps + rejected,
                             note=f"{steps} accepted + {rejected} rejected to t={t_final:.4g}; "
