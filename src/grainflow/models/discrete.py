@@ -20,10 +20,10 @@ Section 7); the loss or gain is reported as ``ledger_error``.
 
 Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))`` keeps
 ``v* >= 0``, the slope bound (4.4) and the upwind update a convex combination (Properties
-5.1-5.4), with ``R`` the largest ``sum r_nb*rise_nb`` of the state (:mod:`grainflow.kernels.
-rates`), held between ``alpha*dx`` (one critical higher neighbour: ``dt <= dx/(beta*alpha)``)
-and the worst case of Remark 4.1, ``2*alpha*dx`` (``4*alpha*dx`` in 2-D). The stepper takes
-``cfl`` times that and checks every step.
+5.1-5.4), with ``R`` the largest ``sum r_nb*rise_nb`` of the state
+(:mod:`grainflow.kernels.rates`), held between ``alpha*dx`` (one critical higher neighbour:
+``dt <= dx/(beta*alpha)``) and the worst case of Remark 4.1, ``2*alpha*dx`` (``4*alpha*dx`` in
+2-D). The stepper takes ``cfl`` times that and checks every step.
 """
 
 from __future__ import annotations
