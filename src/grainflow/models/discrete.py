@@ -50,13 +50,13 @@ def transport_rate(
     """The transport rate ``R`` of the state (height units) for steps up to ``dt``.
 
     The largest ``sum r*rise`` over the higher neighbours (paper variant) or ``sum r*drop``
-    over the lower ones (conservative) at the nodes that carry rolling matter
-    (:mod:`grainflow.kernels.rates`), on the two estimates of the new standing layer: the
-    deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity conversions only, which do not shrink
-    with ``dt``) and with ``dt`` (a moving node's deposit grows linearly in it). A step of at
-    most ``dt`` and at most ``dx**2/(beta*R)`` makes the transport a convex combination.
-    ``scratch`` holds the two estimates, ``v*`` and (2-D) the per-row maxima; without it they
-    are allocated.
+    over the lower ones (conservative) at the nodes that carry rolling matter, each rise or drop
+    clipped at ``alpha*dx`` (:mod:`grainflow.kernels.rates`), on the two estimates of the new
+    standing layer: the deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity conversions only,
+    which do not shrink with ``dt``) and with ``dt`` (a moving node's deposit grows linearly in
+    it). A step of at most ``dt`` and at most ``dx**2/(beta*R)`` makes the transport a convex
+    combination. ``scratch`` holds the two estimates, ``v*`` and (2-D) the per-row maxima;
+    without it they are allocated.
     """
     grid, params = model.grid, model.params
     dx, alpha, gamma = grid.dx, params.alpha, params.gamma
