@@ -40,7 +40,7 @@ def worst_rate(model, two_d: bool) -> float:
 
 def state_step(model, u: np.ndarray, v: np.ndarray) -> float:
     """The state-based bound (what the paper variant steps at)."""
-    return discrete_stable_step(model, u, v, worst_rate(model, u.ndim == 2), from_state=True)
+    return discrete_stable_step(model, u, v, worst_rate(model, u.ndim == 2))
 
 
 def worst_case_step(model, v: np.ndarray) -> float:

@@ -79,17 +79,17 @@ def transport_rate(
 
 def discrete_stable_step(
     model: PaperDiscrete | ConservativeDiscrete, u: np.ndarray, v: np.ndarray, worst: float,
-    from_state: bool = False, scratch: tuple[np.ndarray, ...] | None = None,
+    scratch: tuple[np.ndarray, ...] | None = None,
 ) -> float:
     """Step bound shared by both discrete variants (see the module Notes).
 
-    ``min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))``. ``R`` is the transport rate:
-    with ``from_state=False`` the worst case of Remark 4.1, ``worst*alpha*dx``; with
-    ``from_state=True`` the rate of the current state (:func:`transport_rate`, for steps up to
-    the other two bounds), held between one critical neighbour and the worst case,
-    ``alpha*dx <= R <= worst*alpha*dx``: the step is never longer than one critical neighbour
-    allows (``dt ~ dx``, also on a table where nothing rolls yet) and never shorter than the
-    worst case. ``scratch`` is passed to :func:`transport_rate`.
+    ``min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))``. ``R`` is the transport rate of
+    the current state (:func:`transport_rate`, for steps up to the other two bounds), held
+    between one critical neighbour and the worst case of Remark 4.1, ``alpha*dx <= R <=
+    worst*alpha*dx``: the step is never longer than one critical neighbour allows (``dt ~ dx``,
+    also on a table where nothing rolls yet) and never shorter than the worst case. At
+    ``worst = 1`` the two limits meet, and while nothing rolls ``R`` is the worst case: the
+    state is not read. ``scratch`` is passed to :func:`transport_rate`.
     """
     params, grid = model.params, model.grid
     dx, alpha, gamma, beta = grid.dx, params.alpha, params.gamma, params.beta
@@ -101,7 +101,7 @@ def discrete_stable_step(
     if beta <= 0.0:
         return dt
     worst_dt = dx / (worst * beta * alpha)
-    if not from_state or vmax <= 0.0 or worst <= 1.0:  # at worst = 1 the two limits meet
+    if vmax <= 0.0 or worst <= 1.0:  # at worst = 1 the two limits meet
         return min(dt, worst_dt)
     rate = transport_rate(model, u, v, dt, scratch)
     # between one critical neighbour and the worst case (also against round-off)
@@ -133,8 +133,7 @@ class PaperDiscrete:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
         # the transport rate of the state, between one critical higher neighbour and the worst
         # case of Remark 4.1 (2 in 1-D, 4 in 2-D, each at most alpha*dx above)
-        return discrete_stable_step(self, u, v, 2.0 if v.ndim == 1 else 4.0, from_state=True,
-                                    scratch=self._scratch)
+        return discrete_stable_step(self, u, v, 2.0 if v.ndim == 1 else 4.0, self._scratch)
 
     def step(
         self,
