@@ -173,15 +173,19 @@ def test_peak_shares_equally_among_steepest_directions(lower: int) -> None:
     r = reference_shares_2d(u, grid.kinds, 1e-9 * grid.dx)
     assert r[:, 5, 5].sum() == pytest.approx(1.0)
     assert sorted(r[:, 5, 5]) == pytest.approx([0.0] * (4 - lower) + [1.0 / lower] * lower)
-    # the conservative variant moves a peak's whole rolling layer by these shares
+    # the conservative variant sends a peak's rolling layer down these shares, as fluxes at
+    # the speed beta*slope: q = dt*beta*r*(drop/dx)*v*/dx toward each steepest neighbour
     v = np.zeros(grid.shape)
     v[5, 5] = 1e-4
     model = ConservativeDiscrete(p, grid)
     u1, v1 = np.empty_like(u), np.empty_like(v)
-    model.step(u, v, np.zeros(grid.shape), 1e-3, u1, v1)
-    moved = v[5, 5] - (u1[5, 5] - u[5, 5])
+    dt = 1e-3
+    model.step(u, v, np.zeros(grid.shape), dt, u1, v1)
+    v_star = v[5, 5] - (u1[5, 5] - u[5, 5])
+    q = dt * p.beta / lower * (0.2 * grid.dx) * v_star / grid.dx**2
     got = sorted(v1[k, i] for k, i in neighbours)
-    assert got == pytest.approx([0.0] * (4 - lower) + [moved / lower] * lower, rel=1e-12)
+    assert got == pytest.approx([0.0] * (4 - lower) + [q] * lower, rel=1e-12)
+    assert v1[5, 5] == pytest.approx(v_star - lower * q, rel=1e-12)
 
 
 # --- the examples (coarse meshes, short runs) ---------------------------------------------
@@ -219,11 +223,16 @@ def test_crater_fills_from_the_bottom_and_keeps_its_matter() -> None:
     inflow = float(ds["inflow"].values[-1])
     assert float(ds["outflow"].values[-1]) == 0.0  # nothing reaches the table's edge
     assert np.abs(ds["ledger_error"].values).max() <= 1e-12 * inflow
-    # the rolling matter has (all but) stopped: on the nearly flat bottom it joins u at the
-    # rate gamma*(alpha - s) of (8.1), so what is left decays like exp(-gamma*alpha*t)
+    # the rolling matter has (all but) stopped: on the flat bottom it joins u at the rate
+    # gamma*alpha, so once the source stops (t = 1) what is left decays like
+    # exp(-gamma*alpha*t), and no faster
     assert float(ds["v"].values[-1].max()) < 1e-2 * float(ds["v"].values.max())
     dx = float(ds.attrs["dx"])
-    assert float(ds["v"].values[-1].sum()) * dx * dx < 1e-3 * inflow
+    t = ds["time"].values
+    left = ds["v"].values.sum(axis=(1, 2)) * dx * dx
+    one, end = int(np.argmin(np.abs(t - 1.0))), len(t) - 1
+    decay = np.exp(-(t[end] - t[one]))  # gamma = alpha = 1
+    assert decay * left[one] <= left[end] <= 1.5 * decay * left[one]
     gained_in_bowl = float(((u1 - u0) * (r < 0.15)).sum()) * dx * dx
     assert gained_in_bowl == pytest.approx(inflow, rel=0.02)
     # it filled from the bottom: the centre rose most, the plateau did not move
@@ -289,10 +298,27 @@ def test_flat_table_reaches_the_static_state(model: str) -> None:
     ds = simulate(scenario_2d(model={"name": model},
                               initial={"v": "0.001*((x - 0.5)**2 + (y - 0.5)**2 < 0.09)"},
                               run={"t_end": 5.0, "save_every": 1.0}))
-    assert ds.attrs["status"] == "static" and ds.attrs["static_time"] < 1.0
-    assert float(ds["v"].values[-1].max()) == 0.0
-    # a flat table converts its whole rolling layer where it lies (cavity rule of (8.1))
-    np.testing.assert_allclose(ds["u"].values[-1], ds["v"].values[0], atol=1e-15)
+    v0 = ds["v"].values[0]
+    if model == "discrete":
+        assert ds.attrs["status"] == "static" and ds.attrs["static_time"] < 1.0
+        assert float(ds["v"].values[-1].max()) == 0.0
+        # a flat table converts its whole rolling layer where it lies (cavity rule of (8.1))
+        np.testing.assert_allclose(ds["u"].values[-1], v0, atol=1e-15)
+    else:
+        # the rolling layer joins the standing one where it lies, at the rate gamma*alpha
+        # (the deposit of (8.1) with s = 0): v = v0*exp(-gamma*alpha*t) inside the disk; only
+        # the slopes the deposit itself makes at its rim move some of it outward
+        x, y = np.meshgrid(ds["x"].values, ds["y"].values)
+        inside = np.hypot(x - 0.5, y - 0.5) < 0.15  # away from the rim
+        for k, t in enumerate(ds["time"].values):
+            total = ds["u"].values[k] + ds["v"].values[k]
+            np.testing.assert_allclose(total[inside], v0[inside], rtol=0.01)
+            # each step keeps (1 - gamma*alpha*dt) of v, dt <= cfl*dx/(beta*alpha)
+            ratio = ds["v"].values[k][inside] / v0[inside]
+            dt_max = 0.9 * float(ds.attrs["dx"])
+            assert (ratio <= np.exp(-t) * 1.01).all()
+            assert (ratio >= np.exp(-t / (1 - dt_max)) * 0.99).all()
+        assert np.abs(ds["ledger_error"].values).max() < 1e-15
 
 
 def test_2d_result_round_trips_through_netcdf(tmp_path) -> None:

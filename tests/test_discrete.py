@@ -69,7 +69,7 @@ def test_limiter_matches_reference_and_keeps_the_bound(rng) -> None:
     params = Params(alpha=1.0, beta=4.0, gamma=0.5)
     model = discrete_conservative.ConservativeDiscrete(params, grid)
     active = 0
-    for _ in range(40):
+    for _ in range(80):
         u, v = random_state(rng, grid.n)
         bound = float((u + v).max())
         f = np.zeros_like(u)
@@ -88,7 +88,7 @@ def test_limiter_matches_reference_and_keeps_the_bound(rng) -> None:
         assert (u_out + v_out).max() <= bound * (1 + 1e-13)
         assert grid.integrate(u_out + v_out) + out == pytest.approx(grid.integrate(u + v),
                                                                     rel=1e-14)
-    assert active > 5  # the limiter really was exercised
+    assert active > 8  # the limiter really was exercised
 
 
 def test_conservative_step_balances_to_round_off(rng) -> None:

@@ -91,9 +91,16 @@ def test_example_7_1_fills_the_cavity_from_its_bottom(runs: dict, model: str) ->
     grown = u[-1] - u[0]
     assert x[int(np.argmax(grown))] == pytest.approx(0.3)  # the bottom rose most
     assert grown.max() > v[0].max()  # by more than the rolling layer's thickness there
-    # and the rolling matter has stopped: less than a millionth of it still rolls (the last
-    # of it sits at the bottom, 2.3e-6 of the initial thickness for `discrete`, decaying)
-    assert v[-1].sum() < 1e-6 * v[0].sum()
+    if model == "discrete":
+        # the rolling matter has stopped: less than a millionth of it still rolls (the last
+        # of it sits at the bottom, 2.3e-6 of the initial thickness, decaying)
+        assert v[-1].sum() < 1e-6 * v[0].sum()
+    else:
+        # at the bottom it joins the standing layer at the rate gamma*alpha (as in HK, which
+        # also leaves 2 % rolling at t = 4): the last of it decays, none is stuck on the walls
+        assert v[-1].sum() < 0.03 * v[0].sum()
+        walls = np.abs(x - 0.3) > 0.04
+        assert v[-1][walls].sum() < 1e-3 * v[-1].sum()
 
 
 @pytest.mark.parametrize("model", MODELS)

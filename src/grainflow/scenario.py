@@ -49,6 +49,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "s": Key("number", 1.0, "grain speed of the BCRE model (1.1), > 0"),
         "gradient": Key("str", "norm", "2-D hk/modified exchange: 'norm' (|grad u|, (8.6)) or "
                         "'max' (largest directional derivative)"),
+        "directions": Key("int", None, "2-D discrete models: directions of the stencil, 4 "
+                          "(the axes, Section 8), 8 (and the diagonals) or 16 (and the knight's "
+                          "moves); default 4"),
     },
     "grid": {
         "length": Key("extent", 1.0, "length of the table [0, length], or [Lx, Ly] for 2-D"),
@@ -476,6 +479,11 @@ class Scenario:
         for given, other in (("run.save_at", "save_every"), ("run.save_every", "save_at")):
             if given in overrides and f"run.{other}" not in overrides:
                 data.get("run", {}).pop(other, None)
+        # another model: the stencil's directions are a key of the discrete models only
+        name = overrides.get("model.name")
+        if (name in MODELS and MODELS[name].kind != "discrete"
+                and "model.directions" not in overrides):
+            data.get("model", {}).pop("directions", None)
         for dotted, value in overrides.items():
             section, _, key = dotted.partition(".")
             if not key:
@@ -507,9 +515,19 @@ class Scenario:
     def params(self) -> Params:
         """The model parameters."""
         m = self.data["model"]
+        directions = m["directions"]
+        if directions is not None and (
+            MODELS[m["name"]].kind != "discrete" or not isinstance(self.data["grid"]["n"], list)
+        ):
+            raise ScenarioError(
+                f"{self.origin} [model] directions is for the 2-D discrete models "
+                f"(discrete, discrete-conservative on a 2-D table), not for {m['name']!r} on "
+                f"{'a 2-D' if isinstance(self.data['grid']['n'], list) else 'a 1-D'} table"
+            )
         try:
             return Params(alpha=m["alpha"], beta=m["beta"], gamma=m["gamma"], s=m["s"],
-                          gradient=m["gradient"])
+                          gradient=m["gradient"],
+                          directions=4 if directions is None else directions)
         except ScenarioError as exc:
             raise ScenarioError(f"{self.origin}: {exc}") from None
 

@@ -159,6 +159,11 @@ def step_check(model: object, state: RunState, source: Source, grid: object) -> 
     check: Callable[..., int]
     if state.u.ndim == 1:
         check = checks.check_1d
+    elif getattr(model, "stencil", None) is not None and model.stencil.count > 4:  # type: ignore
+        st = model.stencil  # type: ignore[attr-defined]
+        check = functools.partial(
+            checks.check_stencil, kinds=grid.kinds, opn=model.open_directions,  # type: ignore
+            dk=st.dk, di=st.di, h=st.h)
     else:  # the check must know the table's walls: no slope is taken toward one
         check = functools.partial(checks.check_2d, kinds=grid.kinds)  # type: ignore[attr-defined]
     return StepCheck(check, enforce, 1e-12 * scale, 1e-14 * scale)

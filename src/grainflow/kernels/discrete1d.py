@@ -15,7 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["LIMITER_SWEEPS", "deposit", "edge_loss", "share", "step_conservative", "step_paper"]
+__all__ = [
+    "LIMITER_SWEEPS", "deposit", "deposit_rate", "edge_loss", "share", "step_conservative",
+    "step_paper",
+]
 
 #: Sweeps of the conservative variant's inflow limiter before a step is declared invalid.
 LIMITER_SWEEPS = 64
@@ -72,6 +75,38 @@ def deposit(
         else:
             cap = min(u[i - 1], u[i + 1]) + alpha * dx - u[i]
             du = min(v[i], max(cap, 0.0))
+        u_new[i] = u[i] + du
+        vs[i] = v[i] - du
+
+
+@njit(cache=True)
+def deposit_rate(
+    u: np.ndarray,
+    v: np.ndarray,
+    dt: float,
+    dx: float,
+    alpha: float,
+    gamma: float,
+    eps: float,
+    u_new: np.ndarray,
+    vs: np.ndarray,
+) -> None:
+    """Standing layer of the conservative variant: (4.1) at a finite rate at every node.
+
+    Every node keeps ``gamma*dt*(alpha - s)*v`` of its rolling layer, ``s`` the steepest
+    downward slope, and ``s = 0`` at a node with no lower neighbour (flat or cavity): the
+    deposit is continuous in the slopes, and what stops at a cavity joins the standing layer
+    at the rate ``gamma*alpha`` instead of all at once (docs/models.md says why).
+    """
+    n = u.shape[0] - 1
+    u_new[0] = u[0]
+    u_new[n] = u[n]
+    vs[0] = 0.0
+    vs[n] = 0.0
+    for i in range(1, n):
+        drop = max(u[i] - u[i - 1], u[i] - u[i + 1])
+        slope = min(drop / dx, alpha) if drop > eps else 0.0
+        du = gamma * dt * (alpha - slope) * v[i]
         u_new[i] = u[i] + du
         vs[i] = v[i] - du
 
@@ -159,10 +194,11 @@ def step_conservative(
     q_left: np.ndarray,
     q_right: np.ndarray,
 ) -> float:
-    """One step of the mass-conserving variant: (4.1) and (4.2) in flux form.
+    """One step of the mass-conserving variant: (4.1) at a finite rate, (4.2) in flux form.
 
-    Each interior node sends ``dt*beta*r*(drop/dx)*v*_i/dx`` of height to each lower side
-    (upwind flux), or its whole ``v*_i`` split by ``r`` at a peak. Then, if a node's new total
+    Deposition is :func:`deposit_rate`. Each interior node sends
+    ``dt*beta*r*min(drop, alpha*dx)/dx*v*_i/dx`` of height to each of its steepest lower sides
+    (upwind flux, at the speed ``beta*slope``), a peak included. Then, if a node's new total
     ``u + v`` would rise above ``bound`` (the initial maximum of ``u + v`` when no source pours,
     Property 5.1; ``inf`` otherwise), its inflows are scaled down so that it reaches ``bound``
     exactly. The limiter sweeps alternate direction (Gauss-Seidel), so that a chain of nodes at
@@ -171,8 +207,9 @@ def step_conservative(
     """
     n = u.shape[0] - 1
     eps = 1e-9 * alpha * dx
-    deposit(u, v, dt, dx, alpha, gamma, eps, u_new, vs)
+    deposit_rate(u, v, dt, dx, alpha, gamma, eps, u_new, vs)
     c = dt * beta / (dx * dx)
+    cap = alpha * dx
     q_left[0] = 0.0
     q_right[0] = 0.0
     q_left[n] = 0.0
@@ -180,13 +217,8 @@ def step_conservative(
     for i in range(1, n):
         r_l = share(u_new, i, False, eps)
         r_r = share(u_new, i, True, eps)
-        peak = u_new[i - 1] - u_new[i] <= eps and u_new[i + 1] - u_new[i] <= eps
-        if peak:
-            q_left[i] = r_l * vs[i]
-            q_right[i] = r_r * vs[i]
-        else:
-            q_left[i] = c * r_l * (u_new[i] - u_new[i - 1]) * vs[i] if r_l > 0.0 else 0.0
-            q_right[i] = c * r_r * (u_new[i] - u_new[i + 1]) * vs[i] if r_r > 0.0 else 0.0
+        q_left[i] = c * r_l * min(u_new[i] - u_new[i - 1], cap) * vs[i] if r_l > 0.0 else 0.0
+        q_right[i] = c * r_r * min(u_new[i] - u_new[i + 1], cap) * vs[i] if r_r > 0.0 else 0.0
     if bound < np.inf:
         settled = False
         slack = 1e-14 * bound

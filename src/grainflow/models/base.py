@@ -49,6 +49,9 @@ class Params:
         What the 2-D continuum models put in the exchange term ``gamma*(alpha - G)*v``:
         ``"norm"``, ``G = |grad u|`` (8.6); ``"max"``, the largest directional derivative, the
         paper's alternative to (8.6) where ``u`` is not differentiable.
+    directions
+        Directions of the 2-D discrete models' stencil: 4 (the axes, (8.1)-(8.4)), 8 (and the
+        diagonals) or 16 (and the knight's moves); see :mod:`grainflow.kernels.stencil`.
     """
 
     alpha: float = 1.0
@@ -56,6 +59,7 @@ class Params:
     gamma: float = 1.0
     s: float = 1.0
     gradient: str = "norm"
+    directions: int = 4
 
     def __post_init__(self) -> None:
         for name, lower, strict in (
@@ -71,6 +75,10 @@ class Params:
                 raise ScenarioError(f"[model] {name} must be a number {rel} {lower:g}, got {value}")
         if self.gradient not in ("norm", "max"):
             raise ScenarioError(f"[model] gradient must be 'norm' or 'max', got {self.gradient!r}")
+        if isinstance(self.directions, bool) or self.directions not in (4, 8, 16):
+            raise ScenarioError(
+                f"[model] directions must be 4, 8 or 16, got {self.directions!r}"
+            )
 
 
 @runtime_checkable

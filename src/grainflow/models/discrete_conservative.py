@@ -1,14 +1,19 @@
-"""The mass-conserving variant of the discrete model: (4.1)-(4.2) with flux-form transport.
+"""The mass-conserving variant of the discrete model: (4.1)-(4.2) in rate and flux form.
 
 Notes
 -----
-Deposition is (4.1) exactly as in :mod:`grainflow.models.discrete`. Transport uses the same
-switching rules — the new standing layer decides which neighbours are lower, the splitting
-coefficients ``r`` share a node's outflow among its steepest lower sides, nothing leaves a flat
-node or a cavity, everything leaves a peak — but moves matter as fluxes between neighbours::
+The variant keeps the paper's one-sided slopes and splitting coefficients, but none of its
+instantaneous rules, which act once per step whatever its length and so make results depend on
+the step (docs/models.md measures it). Deposition is (4.1)'s moving line at every node, with
+``s`` the steepest downward one-sided slope and ``s = 0`` where no neighbour is lower::
 
-    q_{i->nb} = dt*beta*r_nb*(u_i - u_nb)/dx * v*_i/dx        (upwind, height units)
-    q_{i->nb} = r_nb * v*_i                                   at a peak (Fig. 7(c))
+    u_i^{j+1} = u_i^j + gamma*dt*(alpha - s_i)*v_i^j          v*_i = v_i^j - (u_i^{j+1} - u_i^j)
+
+so a flat node or a cavity converts its rolling layer at the rate ``gamma*alpha`` (the paper's
+"abrupt halt and full conversion" is the limit ``gamma -> inf``). Transport uses the slopes of
+the new standing layer; every node, a peak included, sends to its steepest lower sides::
+
+    q_{i->nb} = dt*beta*r_nb*min(u_i - u_nb, alpha*dx)/dx * v*_i/dx   (upwind, height units)
     v_i^{j+1} = v*_i - sum_out q + sum_in q + dt*f_i
 
 so ``mass(t) = mass(0) + inflow(t) - outflow(t)`` to round-off. In flux form, converging
@@ -16,11 +21,15 @@ transport piles matter up (the discrete counterpart of HK's ``beta*v*u_xx``, the
 geysers). Without a source, an inflow limiter therefore scales the inflows of any node whose
 total ``u + v`` would rise above the initial maximum of ``u + v`` (the ``bound`` the stepper
 passes), so that it reaches that level and no more: Property 5.1 holds by construction. With a
-source, 5.1 does not apply and the limiter is off. The limiter acts only at nodes that would
-otherwise overshoot the initial maximum; everywhere else the transport is the plain upwind flux.
+source, 5.1 does not apply and the limiter is off.
 
-Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx/(beta*alpha))`` (total outflow
-``<= v*``; :func:`grainflow.models.discrete.discrete_stable_step`).
+In 2-D (Section 8, (8.1)-(8.2)) the same rules run on a stencil of 4, 8 or 16 directions
+(``[model] directions``, :mod:`grainflow.kernels.stencil`): a direction of length ``h*dx`` has
+the slope ``drop/(h*dx)`` and carries ``dt*beta*r*slope*v*/(h*dx)``.
+
+Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx/(beta*alpha))`` (``v* >= 0``,
+no slope past ``alpha`` in one step, total outflow ``<= v*``;
+:func:`grainflow.models.discrete.discrete_stable_step`).
 """
 
 from __future__ import annotations
@@ -29,18 +38,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from grainflow.grids import ACTIVE, SINK, Grid
-from grainflow.kernels import discrete1d, discrete2d
+from grainflow.grids import ACTIVE, SINK, WALL, Grid
+from grainflow.kernels import conservative2d, discrete1d
+from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
-from grainflow.models.discrete import (
-    discrete_stable_step,
-    neighbours,
-    reference_deposit,
-    reference_deposit_2d,
-    reference_drops_2d,
-    reference_shares,
-    reference_shares_2d,
-)
+from grainflow.models.discrete import discrete_stable_step, reference_shares
 
 __all__ = ["ConservativeDiscrete", "reference_step"]
 
@@ -58,9 +60,11 @@ class ConservativeDiscrete:
         self.params = params
         self.grid = grid
         self._vs = np.zeros(grid.shape)  # the intermediate rolling layer v*
-        if grid.ndim == 2:  # Section 8: a flux through each x and y face, per-row outflow
+        if grid.ndim == 2:  # Section 8: one signed flux per segment of the stencil, per-row outflow
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
-            self._faces = (np.zeros(grid.shape), np.zeros(grid.shape))
+            self.stencil = stencil(params.directions)
+            self.open_directions = open_directions(self._kinds, self.stencil)
+            self._edges = np.zeros((self.stencil.half, *grid.shape))
             self._rows = np.zeros(grid.shape[0])
         else:  # fluxes to the left and right
             self._q = (np.zeros(grid.shape), np.zeros(grid.shape))
@@ -88,11 +92,12 @@ class ConservativeDiscrete:
         """
         p = self.params
         if u.ndim == 2:
-            fx, fy = self._faces
+            st = self.stencil
             return float(
-                discrete2d.step_conservative(
-                    u, v, f, self._kinds, dt, self.grid.dx, p.alpha, p.beta, p.gamma, bound,
-                    u_out, v_out, self._vs, fx, fy, self._rows,
+                conservative2d.step_conservative(
+                    u, v, f, self._kinds, self.open_directions, st.dk, st.di, st.h, dt,
+                    self.grid.dx, p.alpha, p.beta, p.gamma, bound, u_out, v_out, self._vs,
+                    self._edges, self._rows,
                 )
             )
         q_l, q_r = self._q
@@ -104,22 +109,35 @@ class ConservativeDiscrete:
         )
 
 
+def reference_deposit_rate(
+    u: np.ndarray, v: np.ndarray, dt: float, dx: float, p: Params
+) -> tuple[np.ndarray, np.ndarray]:
+    """(4.1) at a finite rate everywhere (``s = 0`` with no lower side); ``(u_new, v_star)``."""
+    eps = TIE_RTOL * p.alpha * dx
+    ui, vi = u[1:-1], v[1:-1]
+    drop = np.maximum(ui - u[:-2], ui - u[2:])
+    slope = np.where(drop > eps, np.minimum(drop / dx, p.alpha), 0.0)
+    du = p.gamma * dt * (p.alpha - slope) * vi
+    u_new, vs = u.copy(), np.zeros_like(v)
+    u_new[1:-1] += du
+    vs[1:-1] = vi - du
+    return u_new, vs
+
+
 def reference_step(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float, dx: float, p: Params,
     bound: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """One step of :class:`ConservativeDiscrete` in NumPy; returns ``(u_new, v_new, outflow)``."""
     eps = TIE_RTOL * p.alpha * dx
-    u_new, vs = reference_deposit(u, v, dt, dx, p)
+    u_new, vs = reference_deposit_rate(u, v, dt, dx, p)
     r_l, r_r = reference_shares(u_new, eps)
     c = dt * p.beta / dx**2
-    peak = np.zeros(u.shape, bool)
-    peak[1:-1] = (u_new[:-2] - u_new[1:-1] <= eps) & (u_new[2:] - u_new[1:-1] <= eps)
     drop_l, drop_r = np.zeros_like(u), np.zeros_like(u)
-    drop_l[1:-1] = u_new[1:-1] - u_new[:-2]
-    drop_r[1:-1] = u_new[1:-1] - u_new[2:]
-    q_l = np.where(peak, r_l * vs, c * r_l * drop_l * vs)
-    q_r = np.where(peak, r_r * vs, c * r_r * drop_r * vs)
+    drop_l[1:-1] = np.minimum(u_new[1:-1] - u_new[:-2], p.alpha * dx)
+    drop_r[1:-1] = np.minimum(u_new[1:-1] - u_new[2:], p.alpha * dx)
+    q_l = np.where(r_l > 0, c * r_l * drop_l * vs, 0.0)
+    q_r = np.where(r_r > 0, c * r_r * drop_r * vs, 0.0)
     n = u.size - 1
     for sweep in range(discrete1d.LIMITER_SWEEPS if bound < np.inf else 0):
         settled = True
@@ -138,50 +156,86 @@ def reference_step(
     return u_new, v_new, float((q_l[1] + q_r[-2]) * dx)
 
 
+def shifted(a: np.ndarray, dk: int, di: int, fill: float = 0.0) -> np.ndarray:
+    """``a[k + dk, i + di]`` at every node ``(k, i)``, ``fill`` where that is off the array."""
+    out = np.full(a.shape, fill, dtype=a.dtype)
+    ny, nx = a.shape
+    ks, ki = slice(max(0, -dk), min(ny, ny - dk)), slice(max(0, -di), min(nx, nx - di))
+    out[ks, ki] = a[ks.start + dk: ks.stop + dk, ki.start + di: ki.stop + di]
+    return out
+
+
+def reference_open(kinds: np.ndarray, count: int) -> np.ndarray:
+    """``open[d, k, i]``: direction ``d`` of the stencil is open from node ``(k, i)``."""
+    st = stencil(count)
+    act = kinds == ACTIVE
+    out = np.zeros((count, *kinds.shape), bool)
+    for d, (a, b) in enumerate(zip(st.dk.tolist(), st.di.tolist(), strict=True)):
+        target = shifted(kinds, a, b, WALL)
+        ok = act & (target != WALL)
+        if a and b:  # the cells the segment passes between must be on the table
+            if abs(a) == abs(b):
+                cells = [(a, 0), (0, b)]
+            elif abs(b) == 2:
+                cells = [(0, b // 2), (a, b // 2)]
+            else:
+                cells = [(a // 2, 0), (a // 2, b)]
+            for c in cells:
+                ok &= shifted(kinds, *c, fill=SINK) == ACTIVE
+        out[d] = ok
+    return out
+
+
 def reference_step_2d(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
     p: Params, bound: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """One 2-D step of :class:`ConservativeDiscrete` in NumPy; returns ``(u_new, v_new, outflow)``.
 
-    ``q[d]`` is what each node sends toward ``d`` = W, E, S, N; a node about to rise above
-    ``bound`` has its inflows (``q_E`` of its west neighbour, ``q_W`` of its east one, ``q_N``
-    of the south, ``q_S`` of the north) scaled by one factor, in Jacobi sweeps.
+    ``q[d]`` is what each node sends along direction ``d`` of the stencil of
+    ``p.directions``; a node about to rise above ``bound`` has all its inflows scaled by one
+    factor, in Jacobi sweeps.
     """
+    st = stencil(p.directions)
+    dks, dis, hs = st.dk.tolist(), st.di.tolist(), st.h.tolist()
     eps = TIE_RTOL * p.alpha * dx
-    u_new, vs = reference_deposit_2d(u, v, kinds, dt, dx, p)
-    r = reference_shares_2d(u_new, kinds, eps)[:, 1:-1, 1:-1]
-    d = reference_drops_2d(u_new, kinds)
-    vc = vs[1:-1, 1:-1]
-    act = kinds[1:-1, 1:-1] == ACTIVE
-    peak = ~((d < -eps) & (d > -np.inf)).any(axis=0)
+    act = kinds == ACTIVE
+    opn = reference_open(kinds, st.count)
+
+    def reduced_drops(w: np.ndarray) -> np.ndarray:
+        return np.stack([np.where(opn[d], (w - shifted(w, dks[d], dis[d])) / hs[d], -np.inf)
+                         for d in range(st.count)])
+
+    top = reduced_drops(u).max(axis=0)
+    slope = np.where(top > eps, np.minimum(top / dx, p.alpha), 0.0)
+    du = np.where(act, p.gamma * dt * (p.alpha - slope) * v, 0.0)
+    u_new = u + du
+    vs = np.where(act, v - du, 0.0)
+    g = reduced_drops(u_new)
+    top = g.max(axis=0)
+    steep = (g > eps) & (g >= top - eps) & (top > eps)
+    r = steep / np.maximum(steep.sum(axis=0), 1)
     c = dt * p.beta / dx**2
-    q = np.zeros((4, *u.shape))
-    flow = c * r * np.where(r > 0, d, 0.0) * vc
-    q[:, 1:-1, 1:-1] = np.where(act, np.where(peak, r * vc, flow), 0.0)
+    q = np.where(steep, c * r * np.minimum(np.where(steep, g, 0.0), p.alpha * dx) * vs
+                 / np.asarray(hs)[:, None, None],
+                 0.0)
 
-    def inflows() -> tuple[np.ndarray, ...]:
-        return q[1][1:-1, :-2], q[0][1:-1, 2:], q[3][:-2, 1:-1], q[2][2:, 1:-1]
+    def inflows() -> np.ndarray:  # what arrives at each node along each direction
+        return np.stack([shifted(q[(d + st.half) % st.count], dks[d], dis[d])
+                         for d in range(st.count)]) * opn
 
-    def outs() -> np.ndarray:
-        return q[0, 1:-1, 1:-1] + q[1, 1:-1, 1:-1] + q[2, 1:-1, 1:-1] + q[3, 1:-1, 1:-1]
-
-    for _ in range(discrete2d.LIMITER_SWEEPS if bound < np.inf else 0):
+    for _ in range(conservative2d.LIMITER_SWEEPS if bound < np.inf else 0):
         ins = inflows()
-        inflow = ins[0] + ins[1] + ins[2] + ins[3]
-        after = u_new[1:-1, 1:-1] + vc - outs() + inflow
+        inflow = ins.sum(axis=0)
+        after = u_new + vs - q.sum(axis=0) + inflow
         bad = act & (inflow > 0) & (after > bound + 1e-14 * bound)
         if not bad.any():
             break
         theta = np.ones_like(inflow)
         theta[bad] = np.maximum(0.0, (bound - after + inflow)[bad] / inflow[bad])
-        for i in ins:
-            i *= theta
-    ins = inflows()
-    v_new = np.zeros_like(v)
-    v_new[1:-1, 1:-1] = np.where(
-        act, vc - outs() + (ins[0] + ins[1] + ins[2] + ins[3]) + dt * f[1:-1, 1:-1], 0.0
-    )
-    sink = [k == SINK for k in neighbours(kinds)]
-    outflow = sum(float(q[j, 1:-1, 1:-1][act & sink[j]].sum()) for j in range(4)) * dx * dx
+        for d in range(st.count):  # what is sent along d, by the factor of its receiver
+            q[d] *= shifted(theta, dks[d], dis[d], 1.0)
+    v_new = np.where(act, vs - q.sum(axis=0) + inflows().sum(axis=0) + dt * f, 0.0)
+    to_sink = np.stack([shifted(kinds, dks[d], dis[d], WALL) == SINK for d in range(st.count)])
+    outflow = float((q * to_sink * opn).sum()) * dx * dx
     return u_new, v_new, outflow

@@ -1,0 +1,110 @@
+"""The direction stencils of the 2-D discrete models: 4, 8 or 16 directions on a square mesh.
+
+Section 8 moves matter between the four axis neighbours of a node. grainflow also offers 8
+directions (the axes and the diagonals) and 16 (those and the eight knight's moves), so that a
+pile can be bounded by ``alpha`` in more directions than the axes. Direction ``d`` goes from
+node ``(k, i)`` to ``(k + dk[d], i + di[d])`` over the distance ``h[d]*dx`` (1, sqrt(2) or
+sqrt(5)). The first half of the directions are the *forward* ones; direction ``d + D/2`` is the
+opposite of ``d``.
+
+A direction is *open* from an active node when its target lies in the array, is not a wall, and
+(for a diagonal or a knight's move) both cells its segment passes between are on the table
+(active): matter never jumps over a wall, a gap in the table or a corner of either. Openness is
+symmetric (the two ends of a segment see the same cells between them), so a pair of nodes is
+either joined both ways or not at all. The open directions of every node are one bit mask per
+node, computed once per table (:func:`open_directions`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from grainflow.kernels.constants import ACTIVE, WALL
+
+__all__ = ["DIRECTIONS", "Stencil", "open_directions", "stencil"]
+
+#: The direction counts a 2-D discrete model accepts.
+DIRECTIONS = (4, 8, 16)
+
+_FORWARD = {
+    4: ((0, 1), (1, 0)),
+    8: ((0, 1), (1, 0), (1, 1), (1, -1)),
+    16: ((0, 1), (1, 0), (1, 1), (1, -1), (1, 2), (2, 1), (2, -1), (1, -2)),
+}
+
+
+@dataclass(frozen=True)
+class Stencil:
+    """Offsets and lengths of the directions of a stencil (see the module notes).
+
+    Attributes
+    ----------
+    count
+        Number of directions ``D`` (4, 8 or 16).
+    dk, di
+        Row and column offsets, ``int64[D]``; ``d + D//2`` is the opposite of ``d``.
+    h
+        Length of each direction in units of ``dx``, ``float64[D]``.
+    """
+
+    count: int
+    dk: np.ndarray
+    di: np.ndarray
+    h: np.ndarray
+
+    @property
+    def half(self) -> int:
+        """Number of forward directions, ``D // 2``."""
+        return self.count // 2
+
+
+def stencil(count: int) -> Stencil:
+    """The stencil of ``count`` directions (4: the axes of (8.1)-(8.4); 8: and the diagonals;
+    16: and the knight's moves)."""
+    if count not in _FORWARD:
+        raise ValueError(f"directions must be one of {DIRECTIONS}, got {count!r}")
+    fwd = _FORWARD[count]
+    offsets = [*fwd, *((-a, -b) for a, b in fwd)]
+    dk = np.array([a for a, _ in offsets], dtype=np.int64)
+    di = np.array([b for _, b in offsets], dtype=np.int64)
+    h = np.sqrt((dk * dk + di * di).astype(np.float64))
+    for a in (dk, di, h):
+        a.flags.writeable = False
+    return Stencil(count, dk, di, h)
+
+
+@njit(cache=True)
+def _open_mask(kinds: np.ndarray, dk: np.ndarray, di: np.ndarray, out: np.ndarray) -> None:
+    ny, nx = kinds.shape
+    for k in range(ny):
+        for i in range(nx):
+            bits = 0
+            if kinds[k, i] == ACTIVE:
+                for d in range(dk.shape[0]):
+                    a, b = dk[d], di[d]
+                    kk, ii = k + a, i + b
+                    if kk < 0 or kk >= ny or ii < 0 or ii >= nx or kinds[kk, ii] == WALL:
+                        continue
+                    ok = True
+                    if a != 0 and b != 0:  # the two cells the segment passes between
+                        if abs(a) == 1 and abs(b) == 1:
+                            c1k, c1i, c2k, c2i = k + a, i, k, i + b
+                        elif abs(b) == 2:
+                            c1k, c1i, c2k, c2i = k, i + b // 2, k + a, i + b // 2
+                        else:
+                            c1k, c1i, c2k, c2i = k + a // 2, i, k + a // 2, i + b
+                        ok = kinds[c1k, c1i] == ACTIVE and kinds[c2k, c2i] == ACTIVE
+                    if ok:
+                        bits |= 1 << d
+            out[k, i] = bits
+
+
+def open_directions(kinds: np.ndarray, st: Stencil) -> np.ndarray:
+    """Bit mask of the open directions of every node (zero off the table), ``uint32``."""
+    out = np.zeros(kinds.shape, dtype=np.uint32)
+    _open_mask(np.ascontiguousarray(kinds), st.dk, st.di, out)
+    out.flags.writeable = False
+    return out
