@@ -226,3 +226,90 @@ def test_user_dt_caps_the_step_and_max_steps_stops() -> None:
     assert ds.attrs["steps"] == 20
     assert ds.attrs["status"] == "max_steps"
     assert ds["time"].values[-1] == pytest.approx(0.02)
+
+
+def literal_step(u: np.ndarray, v: np.ndarray, dt: float, dx: float, p: Params
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(4.1)-(4.2) transcribed line by line from the paper, at one fixed step, no source.
+
+    The case lines, their order of precedence, the time levels (the slopes of ``u`` at ``t_j``
+    in (4.1), of the new ``u`` at ``t_{j+1}`` in (4.2), the differences of ``v*`` at ``t_j``)
+    and the splitting coefficients are the paper's; each line's arithmetic is grouped as the
+    compiled kernel groups it (``gamma*dt*(alpha - |u_x|)*v``; the two ``1/dx`` of ``u_x`` and
+    ``v*_x`` gathered into ``dt*beta/dx**2``) so that the two can be compared bit for bit.
+    Where two lines of (4.2) overlap, a node with no higher side and a lower one is the peak of
+    Fig. 7(c), and a node level with both neighbours keeps ``v*`` (docs/models.md).
+    """
+    n = u.size - 1
+    a, g, b = p.alpha, p.gamma, p.beta
+    u1 = u.copy()
+    for i in range(1, n):
+        ux_p = (u[i + 1] - u[i]) / dx
+        ux_m = (u[i - 1] - u[i]) / (-dx)
+        if ux_p >= 0 and ux_m > 0:  # line 1: only the left side falls
+            u1[i] = u[i] + g * dt * (a - abs(ux_m)) * v[i]
+        elif ux_m <= 0 and ux_p < 0:  # line 2: only the right side falls
+            u1[i] = u[i] + g * dt * (a - abs(ux_p)) * v[i]
+        elif ux_p >= 0 and ux_m <= 0:  # lines 3-5: flat or a cavity, full conversion
+            u1[i] = u[i] + v[i]
+        else:  # line 6, Fig. 7(c): a peak, shared by the splitting coefficients
+            r_m = 1.0 if abs(ux_m) > abs(ux_p) else 0.0 if abs(ux_m) < abs(ux_p) else 0.5
+            u1[i] = u[i] + g * dt * (r_m * (a - abs(ux_m)) + (1 - r_m) * (a - abs(ux_p))) * v[i]
+    vs = np.zeros_like(v)
+    vs[1:-1] = v[1:-1] - (u1[1:-1] - u[1:-1])  # v*_i = v_i - (u_i^{j+1} - u_i^j)
+
+    def r_toward(j: int, left: bool) -> float:  # r_{j,j+1,-} (left) or r_{j,j+1,+} of node j
+        if j <= 0 or j >= n:
+            return 0.0
+        s_m, s_p = (u1[j] - u1[j - 1]) / dx, (u1[j] - u1[j + 1]) / dx  # drops to each side
+        mine, other = (s_m, s_p) if left else (s_p, s_m)
+        if mine <= 0:
+            return 0.0
+        return 1.0 if other <= 0 or mine > other else 0.0 if mine < other else 0.5
+
+    v1 = np.zeros_like(v)
+    c = dt * b / (dx * dx)
+    for i in range(1, n):
+        ux_p = (u1[i + 1] - u1[i]) / dx
+        ux_m = (u1[i - 1] - u1[i]) / (-dx)
+        right = r_toward(i + 1, True) * (u1[i + 1] - u1[i]) * (vs[i + 1] - vs[i])
+        left = r_toward(i - 1, False) * (u1[i - 1] - u1[i]) * (vs[i - 1] - vs[i])
+        if ux_p > 0 and ux_m < 0:  # Fig. 7(b), Fig. 8: both sides higher
+            v1[i] = vs[i] + c * (left + right)
+        elif ux_p <= 0 and ux_m >= 0 and (ux_p < 0 or ux_m > 0):  # Fig. 7(c): all leaves,
+            v1[i] = 0.0  # F = -v*/(dt*beta): v = v* + dt*beta*F = 0
+        elif ux_p >= 0 and ux_m >= 0:  # Fig. 7(a): the right side higher (or all level)
+            v1[i] = vs[i] + c * right
+        else:  # its mirror: the left side higher
+            v1[i] = vs[i] + c * left
+    return u1, v1
+
+
+@pytest.mark.parametrize("beta", [0.5, 1.0, 4.0])
+def test_paper_variant_is_the_literal_paper_equations_bit_for_bit(rng, beta) -> None:
+    grid = Grid1D(1.0, 60)
+    params = Params(alpha=1.0, beta=beta, gamma=1.3)
+    model = discrete.PaperDiscrete(params, grid)
+    zero = np.zeros(grid.shape)
+    for _ in range(30):
+        u, v = random_state(rng, grid.n)
+        v *= 0.05  # thin: the full conversion of (4.1) keeps (4.4), grainflow's cap is idle
+        dt = 0.5 * model.stable_step(u, v)  # a fixed step for both
+        u_out, v_out = np.empty_like(u), np.empty_like(v)
+        model.step(u, v, zero, dt, u_out, v_out)
+        u_lit, v_lit = literal_step(u, v, dt, grid.dx, params)
+        np.testing.assert_array_equal(u_out, u_lit)
+        np.testing.assert_array_equal(v_out, v_lit)
+    # where the rolling layer in a cavity is thicker than alpha*dx, the literal conversion
+    # breaks (4.4); grainflow's cap (change 1 of docs/models.md) differs there and only there
+    u = np.minimum(np.minimum(grid.x, 1 - grid.x), 0.1 + np.abs(grid.x - 0.5))
+    v = 0.05 * (np.abs(grid.x - 0.5) < 0.15)
+    v[0] = v[-1] = 0.0
+    dt = 0.5 * model.stable_step(u, v)
+    u_out, v_out = np.empty_like(u), np.empty_like(v)
+    model.step(u, v, zero, dt, u_out, v_out)
+    u_lit, _ = literal_step(u, v, dt, grid.dx, params)
+    differ = np.flatnonzero(u_out != u_lit)
+    assert differ.tolist() == [30]  # the bottom of the cavity, x = 0.5
+    assert np.abs(np.diff(u_lit)).max() / grid.dx > 2 * params.alpha
+    assert np.abs(np.diff(u_out)).max() / grid.dx <= params.alpha * (1 + 1e-9)

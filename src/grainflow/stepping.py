@@ -259,6 +259,8 @@ def evolve(
         if control.dt_max is not None:
             dt_stable = min(dt_stable, control.dt_max)
         dt = min(dt_stable, target - state.t)
+        if target - state.t - dt <= 1e-12 * t_last:  # no sliver before a saved time: land on it
+            dt = target - state.t
         for _attempt in range(control.max_halvings + 1):
             outflow = advance(state.u, state.v, f, dt, u_new, v_new)
             if outflow < 0.0:

@@ -76,7 +76,7 @@ def deposit(
             cap = min(u[i - 1], u[i + 1]) + alpha * dx - u[i]
             du = min(v[i], max(cap, 0.0))
         u_new[i] = u[i] + du
-        vs[i] = v[i] - du
+        vs[i] = v[i] - (u_new[i] - u[i])  # v* as (4.2) defines it
 
 
 @njit(cache=True)

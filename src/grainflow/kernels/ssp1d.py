@@ -96,6 +96,8 @@ def _advance(
                                                    scratch)
         dt_stable = min(dt_stable, dt_max)
         dt = min(dt_stable, target - t)
+        if target - t - dt <= t_tol:  # no sliver before a saved time: land on it
+            dt = target - t
         code = checks.OK
         outflow = 0.0
         last = cur

@@ -179,7 +179,7 @@ def reference_deposit(
     du = np.where(drop > eps, p.gamma * dt * (p.alpha - slope) * vi, np.minimum(vi, cap))
     u_new, vs = u.copy(), np.zeros_like(v)
     u_new[1:-1] += du
-    vs[1:-1] = vi - du
+    vs[1:-1] = vi - (u_new[1:-1] - ui)
     return u_new, vs
 
 
