@@ -109,17 +109,48 @@ def test_unknown_or_missing_models_are_handled() -> None:
 def test_mass_vs_beta_conservative_is_zero_and_paper_variant_is_reported() -> None:
     sc = Scenario.from_toml(example_path("example-7.1")).with_overrides({"grid.n": 50})
     st = studies.mass_vs_beta(sc, [0.5, 2.0], ["discrete", "discrete-conservative"])
-    assert st.models == ["discrete", "discrete-conservative"]
-    for value in st.relative["discrete-conservative"]:
+    assert st.models == ["discrete", "discrete-conservative"] and st.ns == [50]
+    for value in st.relative["discrete-conservative"][0]:
         assert abs(value) < 1e-13  # zero to round-off, with matter falling off the edges
-    for value, rolling in zip(st.relative["discrete"], st.of_rolling["discrete"], strict=True):
+    for value, rolling in zip(st.relative["discrete"][0], st.of_rolling["discrete"][0],
+                              strict=True):
         assert abs(value) > 1e-5  # the advective form does not conserve mass
         mass0 = sc.grid.integrate(sum(sc.initial_state()))
         v0 = sc.grid.integrate(sc.initial_state()[1])
         assert rolling == pytest.approx(value * mass0 / v0)
-    assert all(t == pytest.approx(4.0) for t in st.t_end["discrete"])
+    assert all(t == pytest.approx(4.0) for t in st.t_end["discrete"][0])
     assert len(st.records()) == 4
     assert "discrete-conservative" in st.table()
+
+
+def test_mass_vs_beta_over_a_series_of_meshes() -> None:
+    sc = Scenario.from_toml(example_path("example-7.1"))
+    st = studies.mass_vs_beta(sc, [1.0], ["discrete"], ns=[25, 50])
+    assert st.ns == [25, 50] and len(st.records()) == 2
+    assert [r["n"] for r in st.records()] == [25, 50]
+    one = studies.mass_vs_beta(sc.with_overrides({"grid.n": 50}), [1.0], ["discrete"])
+    assert st.relative["discrete"][1][0] == one.relative["discrete"][0][0]
+    assert st.relative["discrete"][0][0] != st.relative["discrete"][1][0]
+
+
+def test_convergence_against_a_reference_and_in_the_step() -> None:
+    sc = make_scenario(**CAVITY)
+    st = studies.convergence(sc, [20, 40], model="discrete-conservative", reference=160)
+    assert [(r.coarse, r.fine) for r in st.ref_rows] == [(20, 160), (40, 160)]
+    fine = simulate(studies._variant(sc, n=160, at=0.25))
+    coarse = simulate(studies._variant(sc, n=20, at=0.25))
+    assert st.ref_rows[0].sup_u == studies.mesh_difference(coarse, fine, "u")[0]
+    assert st.ref_rows[1].rate_sup_u == pytest.approx(
+        math.log2(st.ref_rows[0].sup_u / st.ref_rows[1].sup_u))
+    dt = studies.convergence(sc, [40], model="discrete-conservative", cfls=[0.8, 0.4, 0.2])
+    assert dt.parameter == "cfl" and dt.mesh == 40 and dt.reference == 0.2
+    assert [(r.coarse, r.fine) for r in dt.rows] == [(0.8, 0.4), (0.4, 0.2)]
+    # the scheme is first order in time: halving the step halves the difference
+    assert 0.7 < dt.rows[1].rate_sup_u < 1.3
+    with pytest.raises(ScenarioError, match="reference mesh"):
+        studies.convergence(sc, [20, 40], reference=30)
+    with pytest.raises(ScenarioError, match="decreasing"):
+        studies.convergence(sc, [40], cfls=[0.2, 0.4])
 
 
 def test_mass_vs_beta_rejects_bad_betas() -> None:
@@ -134,12 +165,17 @@ def test_cli_convergence_prints_and_saves_the_table(tmp_path: Path) -> None:
         "convergence", "example-7.1", "--n", "20,40,80", "--at", "0.5", "--out", str(tmp_path),
         "--model", "discrete,discrete-conservative", "-q"])
     assert result.exit_code == 0, result.output
-    assert "sup|du|" in result.output and "20 ->  40" in result.output
+    assert "sup|du|" in result.output and "20 ->   40" in result.output
+    assert "against the reference n = 80" in result.output
     with (tmp_path / "convergence-example-7.1.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [(r["model"], r["n_coarse"]) for r in rows] == [
-        ("discrete", "20"), ("discrete", "40"),
-        ("discrete-conservative", "20"), ("discrete-conservative", "40")]
+    assert [(r["model"], r["compared"], r["coarse"], r["fine"]) for r in rows] == [
+        ("discrete", "next", "20", "40"), ("discrete", "next", "40", "80"),
+        ("discrete", "reference", "20", "80"), ("discrete", "reference", "40", "80"),
+        ("discrete-conservative", "next", "20", "40"),
+        ("discrete-conservative", "next", "40", "80"),
+        ("discrete-conservative", "reference", "20", "80"),
+        ("discrete-conservative", "reference", "40", "80")]
     assert float(rows[0]["sup_u"]) >= 0 and float(rows[0]["time"]) == 0.5
     assert (tmp_path / "convergence-example-7.1.png").exists()
 
@@ -151,7 +187,7 @@ def test_cli_mass_vs_beta(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     with (tmp_path / "mass-vs-beta-example-7.2.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [float(r["beta"]) for r in rows] == [0.5, 1.0]
+    assert [(int(r["n"]), float(r["beta"])) for r in rows] == [(40, 0.5), (40, 1.0)]
     assert all(abs(float(r["relative_mass_change"])) < 1e-13 for r in rows)
     assert (tmp_path / "mass-vs-beta-example-7.2.png").exists()
 
@@ -173,10 +209,11 @@ def test_cli_studies_reject_bad_input_with_one_line(args: list[str], tmp_path: P
 
 def test_convergence_table_gives_no_rate_on_the_first_row() -> None:
     st = studies.convergence(make_scenario(**CAVITY), [20, 40, 80], model="discrete-conservative")
-    first, second = (line for line in st.table().splitlines() if "->" in line and "n=" not in
-                     line and "n -> 2n" not in line)
+    lines = st.table().splitlines()
+    block = lines.index("consecutive members:")
+    first, second = lines[block + 2], lines[block + 3]
     assert first.split()[4] == "-" and second.split()[4] != "-"  # the sup|du| rate column
-    assert "from the previous pair to this one" in st.table()
+    assert "from the previous row to this one" in st.table()
 
 
 def test_studies_refuse_a_2d_scenario_in_one_line(tmp_path: Path) -> None:
@@ -198,11 +235,11 @@ def test_mass_vs_beta_on_an_empty_table_under_a_source_is_over_the_poured_matter
     assert sc.grid.integrate(sum(sc.initial_state())) == 0.0  # nothing on the table at t = 0
     st = studies.mass_vs_beta(sc, [1.0], ["discrete", "discrete-conservative"])
     for m in st.models:
-        assert math.isfinite(st.relative[m][0]) and math.isfinite(st.of_rolling[m][0])
+        assert math.isfinite(st.relative[m][0][0]) and math.isfinite(st.of_rolling[m][0][0])
     ds = simulate(studies._variant(sc, model="discrete", beta=1.0))
     poured = float(ds["inflow"].values[-1])
     assert poured > 0
-    assert st.relative["discrete"][0] == pytest.approx(float(ds["ledger_error"].values[-1])
-                                                       / poured)
-    assert abs(st.relative["discrete-conservative"][0]) < 1e-12
+    assert st.relative["discrete"][0][0] == pytest.approx(
+        float(ds["ledger_error"].values[-1]) / poured)
+    assert abs(st.relative["discrete-conservative"][0][0]) < 1e-12
     assert "nan" not in st.table() and "(mass(0) + inflow)" in st.table()

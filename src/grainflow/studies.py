@@ -128,12 +128,14 @@ def run_all(
 
 
 def _variant(scenario: Scenario, *, model: str | None = None, n: int | None = None,
-             at: float | None = None, beta: float | None = None) -> Scenario:
+             at: float | None = None, beta: float | None = None,
+             cfl: float | None = None) -> Scenario:
     """A copy of ``scenario`` on another mesh, model, end time or beta.
 
     On another mesh a user-given ``[run] dt`` is scaled with the mesh spacing (the stable step
     already is), and a ``max_steps`` cap is dropped so that every mesh reaches the same time.
-    With ``at`` the run ends at ``at`` and saves only ``0`` and ``at``.
+    With ``at`` the run ends at ``at`` and saves only ``0`` and ``at``; ``cfl`` sets
+    ``[run] cfl``.
     """
     data = scenario.to_dict()
     run = data.setdefault("run", {})
@@ -141,6 +143,8 @@ def _variant(scenario: Scenario, *, model: str | None = None, n: int | None = No
         data["model"]["name"] = model
     if beta is not None:
         data["model"]["beta"] = float(beta)
+    if cfl is not None:
+        run["cfl"] = float(cfl)
     if n is not None:
         old = int(data["grid"]["n"])
         data["grid"]["n"] = int(n)
@@ -176,10 +180,15 @@ def mesh_difference(coarse: Any, fine: Any, name: str, index: int = -1) -> tuple
 
 @dataclass(frozen=True)
 class ConvergenceRow:
-    """Differences between the results on two consecutive meshes ``n_coarse < n_fine``."""
+    """Differences between two members of a series: ``coarse`` against ``fine``.
 
-    n_coarse: int
-    n_fine: int
+    ``coarse`` and ``fine`` are the numbers of intervals of a mesh series, or the ``cfl`` of a
+    series in the time step (``fine`` is then the smaller one). The rates are those from the
+    row before to this one (NaN on the first row, or where a difference is at round-off).
+    """
+
+    coarse: float
+    fine: float
     sup_u: float
     l1_u: float
     sup_v: float
@@ -195,47 +204,76 @@ _NORMS = ("sup_u", "l1_u", "sup_v", "l1_v")
 
 @dataclass
 class ConvergenceStudy:
-    """The result of :func:`convergence` for one model."""
+    """The result of :func:`convergence` for one model.
+
+    ``rows`` compare consecutive members of the series, ``ref_rows`` every member with the
+    reference (the finest member, or the one given): the errors and the observed order.
+    """
 
     scenario: str
     model: str
     time: float
-    ns: list[int]
+    parameter: str  # "n" (a mesh series) or "cfl" (a series in the time step)
+    values: list[float]
+    reference: float
     rows: list[ConvergenceRow]
+    ref_rows: list[ConvergenceRow] = field(default_factory=list)
     runs: list[dict[str, Any]] = field(default_factory=list)
+    mesh: int | None = None  # the mesh of a cfl series
+
+    @property
+    def ns(self) -> list[int]:
+        """The meshes of a mesh series."""
+        return [int(v) for v in self.values] if self.parameter == "n" else []
+
+    def _label(self, value: float) -> str:
+        return f"{int(value):d}" if self.parameter == "n" else f"{value:g}"
 
     def table(self) -> str:
-        """The differences and rates as a fixed-width text table."""
-        head = (f"{self.scenario}, model {self.model}, T = {self.time:g}: differences between "
-                "consecutive meshes (finer interpolated to the coarser) and observed rates\n")
-        head += ("(rate: log(e_prev/e)/log(n_fine/n_coarse), from the previous pair to this "
-                 "one)\n")
-        cols = ("  n -> 2n  ", "sup|du|", "rate", "L1|du|", "rate", "sup|dv|", "rate",
+        """The differences, the errors against the reference and the rates, as text."""
+        what = ("meshes (finer interpolated to the coarser)" if self.parameter == "n" else
+                f"time steps (cfl, on n = {self.mesh})")
+        unit = "log(e_prev/e)/log(n/n_prev)" if self.parameter == "n" else \
+            "log(e_prev/e)/log(cfl_prev/cfl)"
+        head = (f"{self.scenario}, model {self.model}, T = {self.time:g}: series in {what}\n"
+                f"(rate: {unit}, from the previous row to this one)\n")
+        cols = ("a -> b", "sup|du|", "rate", "L1|du|", "rate", "sup|dv|", "rate",
                 "L1|dv|", "rate")
-        lines = [head + " ".join(f"{c:>10s}" for c in cols)]
-        for r in self.rows:
-            cells = [f"{r.n_coarse:>4d} ->{r.n_fine:>4d}"]
-            for norm in _NORMS:
-                cells.append(f"{getattr(r, norm):10.3e}")
-                rate = getattr(r, f"rate_{norm}")
-                cells.append(f"{rate:10.2f}" if math.isfinite(rate) else f"{'-':>10s}")
-            lines.append(" ".join(f"{c:>10s}" for c in cells))
+        lines = [head.rstrip("\n")]
+        for title, rows in (("consecutive members", self.rows),
+                            (f"against the reference {self.parameter} = "
+                             f"{self._label(self.reference)}", self.ref_rows)):
+            if not rows:
+                continue
+            lines.append(f"{title}:")
+            lines.append(" ".join(f"{c:>10s}" for c in cols))
+            for r in rows:
+                cells = [f"{self._label(r.coarse):>4s} ->{self._label(r.fine):>5s}"]
+                for norm in _NORMS:
+                    cells.append(f"{getattr(r, norm):10.3e}")
+                    rate = getattr(r, f"rate_{norm}")
+                    cells.append(f"{rate:10.2f}" if math.isfinite(rate) else f"{'-':>10s}")
+                lines.append(" ".join(f"{c:>10s}" for c in cells))
         for run in self.runs:
             lines.append(
-                f"  n={run['n']:<5d} steps {run['steps']:<8d} rejected {run['rejected_steps']:<5d}"
-                f" status {run['status']:<10s} max slope {run['max_slope']:.6g}"
-                f"  ledger {run['ledger_error']:+.3e}"
+                f"  {self.parameter}={self._label(run['value']):<6s} steps {run['steps']:<8d} "
+                f"rejected {run['rejected_steps']:<5d} status {run['status']:<10s} max slope "
+                f"{run['max_slope']:.6g}  ledger {run['ledger_error']:+.3e}"
             )
         return "\n".join(lines)
 
     def records(self) -> list[dict[str, Any]]:
-        """One dictionary per row, for CSV output."""
+        """One dictionary per row (``compared``: ``next`` or ``reference``), for CSV output."""
         out = []
-        for r in self.rows:
-            rec: dict[str, Any] = {"scenario": self.scenario, "model": self.model,
-                                   "time": self.time}
-            rec.update(r.__dict__)
-            out.append(rec)
+        for compared, rows in (("next", self.rows), ("reference", self.ref_rows)):
+            for r in rows:
+                rec: dict[str, Any] = {"scenario": self.scenario, "model": self.model,
+                                       "time": self.time, "parameter": self.parameter,
+                                       "compared": compared}
+                rec.update(r.__dict__)
+                if self.parameter == "n":
+                    rec["coarse"], rec["fine"] = int(r.coarse), int(r.fine)
+                out.append(rec)
         return out
 
 
@@ -246,30 +284,56 @@ def _rate(e_k: float, e_next: float, ratio: float, floor: float = 0.0) -> float:
     return math.log(e_k / e_next) / math.log(ratio)
 
 
+def _with_rates(rows: list[ConvergenceRow], floor: float) -> list[ConvergenceRow]:
+    """The rows with the rate from each row to the next on the later row."""
+    out = list(rows[:1])
+    for a, b in itertools.pairwise(rows):
+        ratio = (b.coarse / a.coarse) if b.coarse > a.coarse else (a.coarse / b.coarse)
+        out.append(ConvergenceRow(**{**b.__dict__, **{
+            f"rate_{norm}": _rate(getattr(a, norm), getattr(b, norm), ratio, floor)
+            for norm in _NORMS}}))
+    return out
+
+
+def _compare(a: Any, b: Any, coarse: float, fine: float) -> ConvergenceRow:
+    su, lu = mesh_difference(a, b, "u")
+    sv, lv = mesh_difference(a, b, "v")
+    return ConvergenceRow(coarse, fine, su, lu, sv, lv)
+
+
 def convergence(
     scenario: Scenario,
-    ns: Sequence[int],
+    ns: Sequence[int] | None = None,
     model: str | None = None,
     at: float | None = None,
     on_done: Callable[[int, Scenario, Any], None] | None = None,
     *,
+    reference: float | None = None,
+    cfls: Sequence[float] | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
 ) -> ConvergenceStudy:
-    """Run ``scenario`` on each mesh of ``ns`` and compare consecutive meshes at time ``at``.
+    """Run ``scenario`` on a series of meshes (or of time steps) and compare at time ``at``.
 
     Parameters
     ----------
     scenario
         A 1-D scenario.
     ns
-        Increasing numbers of intervals, e.g. ``[50, 100, 200, 400, 800]``.
+        Increasing numbers of intervals, e.g. ``[50, 100, 200, 400, 800]``; with ``cfls``, at
+        most one (the mesh of that series; default the scenario's).
     model
         Model to run (default: the scenario's).
     at
         Time ``T`` of the comparison (default: the scenario's ``t_end``).
     on_done, scheduler, workers
         Passed to :func:`run_all`.
+    reference
+        The member every other one is compared with: a finer ``n`` (a mesh series) or a
+        smaller ``cfl`` (a series in the step); default the finest member of the series. A
+        reference outside the series is run as well.
+    cfls
+        A series in the time step instead: decreasing values of ``[run] cfl`` on one mesh.
 
     Returns
     -------
@@ -277,96 +341,132 @@ def convergence(
 
     Notes
     -----
-    For consecutive meshes ``n_k < n_{k+1}`` the table gives
-    ``e_k = || u^{(n_k)}(T) - I_k u^{(n_{k+1})}(T) ||`` in the sup norm and in L1 (``I_k``:
-    linear interpolation to the coarser nodes), and the same for ``v``. The observed rate is
-    ``log(e_k / e_{k+1}) / log(n_{k+1} / n_k)``, which is ``log2(e_k / e_{k+1})`` for doubling
-    meshes: if the results converge like ``C h^p``, the differences do too, with the same
-    ``p``. It is given on the row of the finer pair ``(n_{k+1}, n_{k+2})`` (the first row has
-    none). No rate is given where a difference is at round-off level (below ``1e-10`` of the
-    initial ``max(u + v)``), as ``v`` is once the run is static. The time step is tied to the
-    mesh by the stepper (``cfl`` times the model's stable step, Remark 4.1); a ``[run] dt`` of
-    the scenario is scaled with ``dx``. Section 6 proves uniform convergence of ``u`` along a
-    subsequence only; the table shows what the whole sequence does.
+    For consecutive members ``k < k+1`` the rows give
+    ``e_k = || u^{(k)}(T) - I_k u^{(k+1)}(T) ||`` in the sup norm and in L1 (``I_k``: linear
+    interpolation to the coarser nodes; the identity on one mesh), and the same for ``v``; the
+    rows against the reference give ``E_k = || u^{(k)}(T) - I_k u^{ref}(T) ||``. The observed
+    rate is ``log(e_k / e_{k+1}) / log(h_k / h_{k+1})`` with ``h`` the mesh spacing or the
+    step (``cfl`` times the stable step, Remark 4.1), ``log2`` of the ratio when the series
+    halves it: if the results converge like ``C h^p``, so do the differences, with the same
+    ``p``. It is given on the row of the later member (the first row has none). No rate is
+    given where a difference is at round-off level (below ``1e-10`` of the initial
+    ``max(u + v)``). In a mesh series the time step follows the mesh (``cfl`` fixed); a
+    ``[run] dt`` of the scenario is scaled with ``dx``. Section 6 proves uniform convergence of
+    ``u`` along a subsequence only; the tables show what the whole sequence does.
     """
     _check_1d(scenario, "the convergence study")
-    ns = [int(n) for n in ns]
-    if len(ns) < 2:
-        raise ScenarioError("a convergence study needs at least two meshes (e.g. --n 50,100,200)")
-    if any(n < 2 for n in ns) or any(b <= a for a, b in itertools.pairwise(ns)):
-        raise ScenarioError(f"meshes must be increasing integers >= 2, got {ns}")
     model = model or scenario.model
     _check_models([model])
     t = scenario.run.t_end if at is None else float(at)
     if not (math.isfinite(t) and t >= 0):
         raise ScenarioError(f"--at must be a time >= 0, got {t}")
-    runs = [_variant(scenario, model=model, n=n, at=t) for n in ns]
+    mesh: int | None = None
+    if cfls is not None:
+        values = [float(c) for c in cfls]
+        if len(values) < 2:
+            raise ScenarioError("a series in the time step needs at least two cfl values "
+                                "(e.g. --cfl 0.9,0.45,0.225)")
+        if any(not (0 < c <= 1) for c in values) or any(b >= a for a, b in
+                                                       itertools.pairwise(values)):
+            raise ScenarioError(f"cfl values must be decreasing numbers in (0, 1], got {values}")
+        if ns is not None and len(ns) > 1:
+            raise ScenarioError("a series in the time step runs on one mesh: give one --n")
+        mesh = int(ns[0]) if ns else int(scenario.grid.n)  # type: ignore[arg-type]
+        ref = values[-1] if reference is None else float(reference)
+        if not (0 < ref <= values[-1]):
+            raise ScenarioError(f"the reference cfl must lie in (0, {values[-1]:g}] (the "
+                                f"smallest of the series), got {ref:g}")
+        members = values if ref == values[-1] else [*values, ref]
+        runs = [_variant(scenario, model=model, n=mesh, at=t, cfl=c) for c in members]
+        parameter = "cfl"
+    else:
+        if ns is None:
+            raise ScenarioError("give the meshes (e.g. --n 50,100,200) or a cfl series")
+        values = [int(n) for n in ns]
+        if len(values) < 2:
+            raise ScenarioError("a convergence study needs at least two meshes "
+                                "(e.g. --n 50,100,200)")
+        if any(n < 2 for n in values) or any(b <= a for a, b in itertools.pairwise(values)):
+            raise ScenarioError(f"meshes must be increasing integers >= 2, got {values}")
+        ref = values[-1] if reference is None else float(reference)
+        if int(ref) != ref or ref < values[-1]:
+            raise ScenarioError(f"the reference mesh must be an integer n >= {values[-1]} (the "
+                                f"finest of the series), got {ref:g}")
+        members = values if ref == values[-1] else [*values, int(ref)]
+        runs = [_variant(scenario, model=model, n=int(n), at=t) for n in members]
+        parameter = "n"
     results = run_all(runs, on_done, scheduler=scheduler, workers=workers)
-    for n, ds in zip(ns, results, strict=True):
+    for value, ds in zip(members, results, strict=True):
         reached = float(ds["time"].values[-1])
         if abs(reached - t) > 1e-9 * max(1.0, t):
-            raise ScenarioError(f"the run on n={n} stopped at t={reached:g} before T={t:g}")
-    rows = []
-    for k in range(len(ns) - 1):
-        su, lu = mesh_difference(results[k], results[k + 1], "u")
-        sv, lv = mesh_difference(results[k], results[k + 1], "v")
-        rows.append(ConvergenceRow(ns[k], ns[k + 1], su, lu, sv, lv))
+            raise ScenarioError(f"the run with {parameter}={value:g} stopped at t={reached:g} "
+                                f"before T={t:g}")
     # differences below this are round-off (the stepper's own tolerances are 1e-12 of it)
     floor = 1e-10 * max(float((ds["u"].values[0] + ds["v"].values[0]).max()) for ds in results)
-    # the rate from pair k to pair k+1 goes on the row of the finer pair, k+1
-    for k in range(len(rows) - 1):
-        ratio = ns[k + 1] / ns[k]
-        a, b = rows[k], rows[k + 1]
-        rows[k + 1] = ConvergenceRow(
-            **{**b.__dict__,
-               **{f"rate_{norm}": _rate(getattr(a, norm), getattr(b, norm), ratio, floor)
-                  for norm in _NORMS}}
-        )
+    rows = [_compare(results[k], results[k + 1], values[k], values[k + 1])
+            for k in range(len(values) - 1)]
+    ref_rows = [_compare(results[k], results[-1], values[k], ref)
+                for k in range(len(values)) if values[k] != ref]
     info = []
-    for n, ds in zip(ns, results, strict=True):
+    for value, ds in zip(members, results, strict=True):
         info.append({
-            "n": n,
+            "value": value,
             "steps": int(ds.attrs["steps"]),
             "rejected_steps": int(ds.attrs["rejected_steps"]),
             "status": str(ds.attrs["status"]),
             "max_slope": float(ds["max_slope"].values.max()),
             "ledger_error": float(ds["ledger_error"].values[-1]),
         })
-    return ConvergenceStudy(scenario.name, model, t, ns, rows, info)
+    return ConvergenceStudy(scenario.name, model, t, parameter, [float(v) for v in values],
+                            float(ref), _with_rates(rows, floor), _with_rates(ref_rows, floor),
+                            info, mesh)
 
 
 def plot_convergence(studies: Sequence[ConvergenceStudy], path: str | Path) -> Path:
-    """Log-log plot of the differences against the coarser mesh, one panel per layer."""
+    """Log-log plot of the errors against the reference (solid) and of the differences between
+    consecutive members (dashed), one panel per layer, with a first-order slope."""
     from grainflow.plotting import _agg, save_figure
 
     plt = _agg()
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6), squeeze=False)
+    parameter = studies[0].parameter if studies else "n"
     for j, layer in enumerate(("u", "v")):
         ax = axes[0, j]
         for c, st in enumerate(studies):
-            n = np.array([r.n_coarse for r in st.rows], dtype=float)
-            for norm, style in (("sup", "-o"), ("l1", "--s")):
-                e = np.array([getattr(r, f"{norm}_{layer}") for r in st.rows])
-                ok = e > 0
-                if ok.any():
-                    ax.plot(n[ok], e[ok], style, color=f"C{c}", ms=4,
-                            label=f"{st.model}, {'sup' if norm == 'sup' else 'L1'}")
-        if studies and studies[0].rows:
-            n = np.array([r.n_coarse for r in studies[0].rows], dtype=float)
-            scale = max((r.sup_u if layer == "u" else r.sup_v) for r in studies[0].rows) or 1.0
-            ax.plot(n, scale * n[0] / n, ":", color="0.5", label="first order (1/n)")
+            for rows, style, what in ((st.ref_rows, "-", "vs reference"),
+                                      (st.rows, "--", "vs next")):
+                h = np.array([r.coarse for r in rows], dtype=float)
+                for norm, marker in (("sup", "o"), ("l1", "s")):
+                    e = np.array([getattr(r, f"{norm}_{layer}") for r in rows])
+                    ok = e > 0
+                    if ok.any():
+                        ax.plot(h[ok], e[ok], style + marker, color=f"C{c}", ms=4,
+                                lw=1.0 if style == "-" else 0.7,
+                                label=f"{st.model}, {'sup' if norm == 'sup' else 'L1'} {what}")
+        if studies and studies[0].values:
+            h = np.array(studies[0].values[:-1] if studies[0].ref_rows else studies[0].values,
+                         dtype=float)
+            rows0 = studies[0].ref_rows or studies[0].rows
+            scale = max((r.sup_u if layer == "u" else r.sup_v) for r in rows0) or 1.0
+            guide = h[0] / h if parameter == "n" else h / h[0]
+            ax.plot(h, scale * guide, ":", color="0.5", label="first order")
             ax.set_xscale("log", base=2)
-            ax.set_xticks(n, [f"{int(k)}" for k in n])
+            ax.set_xticks(h, [f"{k:g}" for k in h])
             ax.minorticks_off()
+            if parameter == "cfl":
+                ax.invert_xaxis()
         ax.set_yscale("log")
-        ax.set_xlabel("n of the coarser mesh (compared with the next finer one)")
-        ax.set_ylabel(f"difference of {layer} at T")
+        ax.set_xlabel("n" if parameter == "n" else "cfl (the step, as a fraction of the "
+                      "stable one)")
+        ax.set_ylabel(f"error of {layer} at T")
         ax.set_title(f"{'standing layer u' if layer == 'u' else 'rolling layer v'}", fontsize=9)
         ax.grid(True, which="major", lw=0.3)
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=5.5)
     if studies:
-        fig.suptitle(f"{studies[0].scenario}: consecutive-mesh differences at T = "
-                     f"{studies[0].time:g}", fontsize=10)
+        st = studies[0]
+        ref = f"{int(st.reference)}" if parameter == "n" else f"{st.reference:g}"
+        fig.suptitle(f"{st.scenario}: errors at T = {st.time:g} against {parameter} = {ref}"
+                     + (f" (n = {st.mesh})" if parameter == "cfl" else ""), fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -378,47 +478,51 @@ def plot_convergence(studies: Sequence[ConvergenceStudy], path: str | Path) -> P
 class MassStudy:
     """The result of :func:`mass_vs_beta`.
 
-    ``relative[model][k]`` is ``ledger_error(t_end) / (mass(0) + inflow(t_end))`` for
-    ``betas[k]``: the matter the scheme created (+) or destroyed (-) over all the matter there
-    was or was poured in; ``of_rolling[model][k]`` is the same ledger error over
-    ``rolling mass(0) + inflow(t_end)``, the matter that rolled. Both are finite when the table
-    starts empty under a source.
+    ``relative[model][j][k]`` is ``ledger_error(t_end) / (mass(0) + inflow(t_end))`` on the
+    mesh ``ns[j]`` for ``betas[k]``: the matter the scheme created (+) or destroyed (-) over
+    all the matter there was or was poured in; ``of_rolling[model][j][k]`` is the same ledger
+    error over ``rolling mass(0) + inflow(t_end)``, the matter that rolled. Both are finite
+    when the table starts empty under a source.
     """
 
     scenario: str
     betas: list[float]
     models: list[str]
-    relative: dict[str, list[float]]
-    of_rolling: dict[str, list[float]]
-    t_end: dict[str, list[float]]
+    ns: list[int]
+    relative: dict[str, list[list[float]]]
+    of_rolling: dict[str, list[list[float]]]
+    t_end: dict[str, list[list[float]]]
 
     def table(self) -> str:
-        """The relative mass change per beta and model, as a fixed-width text table."""
+        """The relative mass change per mesh, beta and model, as a fixed-width text table."""
         width = max(21, *(len(m) for m in self.models))
         lines = [
             f"{self.scenario}: relative change of total mass at the end, corrected for source "
             "input and edge outflow:",
             "(mass(T) - mass(0) - inflow + outflow) / (mass(0) + inflow), and in brackets the "
             "same over (rolling mass(0) + inflow)",
-            f"{'beta':>8s}  " + "  ".join(f"{m:>{width}s}" for m in self.models),
+            f"{'n':>6s} {'beta':>8s}  " + "  ".join(f"{m:>{width}s}" for m in self.models),
         ]
-        for k, beta in enumerate(self.betas):
-            cells = []
-            for m in self.models:
-                pct = self.of_rolling[m][k]
-                cells.append(f"{self.relative[m][k]:+.3e} ({pct:+.1%})" if math.isfinite(pct)
-                             else f"{self.relative[m][k]:+.3e}")
-            lines.append(f"{beta:8.4g}  " + "  ".join(f"{c:>{width}s}" for c in cells))
+        for j, n in enumerate(self.ns):
+            for k, beta in enumerate(self.betas):
+                cells = []
+                for m in self.models:
+                    pct = self.of_rolling[m][j][k]
+                    cells.append(f"{self.relative[m][j][k]:+.3e} ({pct:+.1%})"
+                                 if math.isfinite(pct) else f"{self.relative[m][j][k]:+.3e}")
+                lines.append(f"{n:>6d} {beta:8.4g}  " + "  ".join(f"{c:>{width}s}"
+                                                                  for c in cells))
         return "\n".join(lines)
 
     def records(self) -> list[dict[str, Any]]:
-        """One dictionary per (model, beta), for CSV output."""
+        """One dictionary per (model, n, beta), for CSV output."""
         return [
-            {"scenario": self.scenario, "model": m, "beta": b,
-             "relative_mass_change": self.relative[m][k],
-             "of_rolling_mass_and_inflow": self.of_rolling[m][k],
-             "t_end": self.t_end[m][k]}
-            for m in self.models for k, b in enumerate(self.betas)
+            {"scenario": self.scenario, "model": m, "n": n, "beta": b,
+             "relative_mass_change": self.relative[m][j][k],
+             "of_rolling_mass_and_inflow": self.of_rolling[m][j][k],
+             "t_end": self.t_end[m][j][k]}
+            for m in self.models for j, n in enumerate(self.ns)
+            for k, b in enumerate(self.betas)
         ]
 
 
@@ -428,10 +532,11 @@ def mass_vs_beta(
     models: Sequence[str] | None = None,
     on_done: Callable[[int, Scenario, Any], None] | None = None,
     *,
+    ns: Sequence[int] | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
 ) -> MassStudy:
-    """Run ``scenario`` for each ``beta`` and model; report the corrected mass change.
+    """Run ``scenario`` for each mesh, ``beta`` and model; report the corrected mass change.
 
     Parameters
     ----------
@@ -443,6 +548,9 @@ def mass_vs_beta(
         Models to compare (default: those of :data:`STUDY_MODELS` that are registered).
     on_done, scheduler, workers
         Passed to :func:`run_all`.
+    ns
+        Meshes (numbers of intervals) to run each beta on, e.g. ``[100, 200, 400, 800]``:
+        whether the scheme's mass defect vanishes as ``dx -> 0``. Default: the scenario's.
 
     Returns
     -------
@@ -466,41 +574,50 @@ def mass_vs_beta(
     for b in betas:
         if not (math.isfinite(b) and b >= 0):
             raise ScenarioError(f"beta must be a number >= 0, got {b:g}")
+    meshes = [int(scenario.grid.n)] if ns is None else [int(n) for n in ns]  # type: ignore
+    if not meshes or any(n < 2 for n in meshes):
+        raise ScenarioError(f"meshes must be integers >= 2, got {meshes}")
     models = _check_models(list(models)) if models is not None else available_models()
-    runs = [_variant(scenario, model=m, beta=b) for m in models for b in betas]
+    keys = [(m, j, k) for m in models for j in range(len(meshes)) for k in range(len(betas))]
+    runs = [_variant(scenario, model=m, beta=betas[k], n=meshes[j]) for m, j, k in keys]
     results = run_all(runs, on_done, scheduler=scheduler, workers=workers)
-    relative: dict[str, list[float]] = {m: [] for m in models}
-    rolling: dict[str, list[float]] = {m: [] for m in models}
-    ends: dict[str, list[float]] = {m: [] for m in models}
-    grid = scenario.grid
-    _, v0 = scenario.initial_state()
-    v_mass = grid.integrate(v0)
-    for sc, ds in zip(runs, results, strict=True):
+
+    def table() -> dict[str, list[list[float]]]:
+        return {m: [[math.nan] * len(betas) for _ in meshes] for m in models}
+
+    relative, rolling, ends = table(), table(), table()
+    for (m, j, k), sc, ds in zip(keys, runs, results, strict=True):
         ledger = float(ds["ledger_error"].values[-1])
         m0 = float(ds["mass"].values[0])
         poured = float(ds["inflow"].values[-1])
-        relative[sc.model].append(ledger / (m0 + poured) if m0 + poured > 0 else math.nan)
-        rolling[sc.model].append(ledger / (v_mass + poured) if v_mass + poured > 0
-                                 else math.nan)
-        ends[sc.model].append(float(ds["time"].values[-1]))
-    return MassStudy(scenario.name, betas, list(models), relative, rolling, ends)
+        v_mass = sc.grid.integrate(sc.initial_state()[1])
+        relative[m][j][k] = ledger / (m0 + poured) if m0 + poured > 0 else math.nan
+        rolling[m][j][k] = ledger / (v_mass + poured) if v_mass + poured > 0 else math.nan
+        ends[m][j][k] = float(ds["time"].values[-1])
+    return MassStudy(scenario.name, betas, list(models), meshes, relative, rolling, ends)
 
 
 def plot_mass_vs_beta(study: MassStudy, path: str | Path) -> Path:
-    """The relative corrected mass change against beta, one line per model."""
+    """The relative corrected mass change against beta, one colour per model, one line per
+    mesh (darker: finer)."""
     from grainflow.plotting import _agg, save_figure
 
     plt = _agg()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.6, 3.8))
     b = np.asarray(study.betas)
+    shades = np.linspace(0.35, 1.0, len(study.ns))
     for c, m in enumerate(study.models):
-        rel = np.asarray(study.relative[m], dtype=float)
-        size = np.maximum(np.abs(rel), 1e-17)  # exact zeros drawn at the round-off floor
-        ax.semilogy(b, size, "-", color=f"C{c}", lw=1.0, label=m)
-        gain = rel > 0
-        ax.semilogy(b[gain], size[gain], "o", color=f"C{c}", ms=5)
-        ax.semilogy(b[~gain], size[~gain], "o", mfc="white", color=f"C{c}", ms=5)
-        ax2.plot(b, np.asarray(study.of_rolling[m]) * 100, "-o", ms=4, color=f"C{c}", label=m)
+        for j, n in enumerate(study.ns):
+            rel = np.asarray(study.relative[m][j], dtype=float)
+            size = np.maximum(np.abs(rel), 1e-17)  # exact zeros drawn at the round-off floor
+            label = m if len(study.ns) == 1 else f"{m}, n={n}"
+            style = dict(color=f"C{c}", alpha=shades[j])
+            ax.semilogy(b, size, "-", lw=1.0, label=label, **style)
+            gain = rel > 0
+            ax.semilogy(b[gain], size[gain], "o", ms=5, **style)
+            ax.semilogy(b[~gain], size[~gain], "o", mfc="white", ms=5, **style)
+            ax2.plot(b, np.asarray(study.of_rolling[m][j]) * 100, "-o", ms=4, label=label,
+                     **style)
     ax.set_ylabel("|mass change - inflow + outflow| / (initial mass + inflow)\n"
                   "(filled: gained, open: lost)", fontsize=8)
     ax2.set_ylabel("the same, signed, in % of initial rolling mass + inflow", fontsize=8)
@@ -513,9 +630,10 @@ def plot_mass_vs_beta(study: MassStudy, path: str | Path) -> Path:
             a.minorticks_off()
         a.set_xlabel("beta")
         a.grid(True, lw=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.suptitle(f"{study.scenario}: mass gained (+) or lost (-) by the scheme at the end",
-                 fontsize=10)
+    ax.legend(fontsize=6, loc="best")
+    meshes = ", ".join(str(n) for n in study.ns)
+    fig.suptitle(f"{study.scenario}: mass gained (+) or lost (-) by the scheme at the end "
+                 f"(n = {meshes})", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
