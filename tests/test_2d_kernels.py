@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
+from grainflow.kernels import checks
+from grainflow.kernels.stencil import DIRECTIONS, open_directions, stencil
 from grainflow.models import discrete, discrete_conservative
 from grainflow.models.base import Params
 from grainflow.models.discrete import PaperDiscrete, neighbours
@@ -121,3 +125,113 @@ def test_compiled_frame_diagnostics_match_numpy(rng: np.random.Generator) -> Non
         assert got["max_height"] == h.max()
         assert got["max_slope"] == max_slope_2d(grid, u)
         assert got["footprint"] == grid.cell_measure * np.count_nonzero(h[grid.active] > 0.0)
+
+
+# --- stencils of 8 and 16 directions ------------------------------------------------------
+
+
+def _relax_stencil(values: np.ndarray, kinds: np.ndarray, count: int) -> np.ndarray:
+    """Smallest field <= values that rises at most ``h_d`` along every open direction of the
+    stencil (walls excepted), 0 on sinks: an admissible relief in units of ``alpha*dx``."""
+    from grainflow.models.discrete import reference_open, shifted
+
+    sten = stencil(count)
+    opn = reference_open(kinds, count)
+    g = np.where(kinds == ACTIVE, values, 0.0).astype(float)
+    for _ in range(g.size):
+        bound = np.full(g.shape, np.inf)
+        for d in range(count):
+            nb = shifted(g, int(sten.dk[d]), int(sten.di[d]), np.inf)
+            bound = np.where(opn[d], np.minimum(bound, nb + sten.h[d]), bound)
+        new = np.where(kinds == ACTIVE, np.minimum(g, bound), 0.0)
+        if np.array_equal(new, g):
+            break
+        g = new
+    return g
+
+
+def stencil_state(rng: np.random.Generator, grid: Grid2D, alpha: float, count: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An admissible state for the stencil: many ties and critical slopes, v and f >= 0."""
+    kinds = grid.kinds
+    relief = _relax_stencil(rng.integers(0, 8, grid.shape).astype(float), kinds, count)
+    if rng.random() < 0.5:
+        relief = np.minimum(relief, _relax_stencil(rng.uniform(0, 8, grid.shape), kinds, count))
+    u = alpha * grid.dx * relief * rng.choice([1.0, 0.5])
+    active = kinds == ACTIVE
+    v = np.where(active & (rng.random(grid.shape) < 0.7), rng.uniform(0, 0.05, grid.shape), 0.0)
+    f = np.where(active & (rng.random(grid.shape) < 0.3), rng.uniform(0, 2, grid.shape), 0.0)
+    return np.where(active, u, 0.0), v, f
+
+
+def test_open_directions_match_numpy(rng) -> None:
+    from grainflow.models.discrete import reference_open
+
+    for count in DIRECTIONS:
+        grid = random_grid(rng)
+        bits = open_directions(grid.kinds, stencil(count))
+        want = reference_open(grid.kinds, count)
+        got = np.stack([(bits >> d) & 1 for d in range(count)]).astype(bool)
+        assert np.array_equal(got, want)
+        # symmetric: a pair of nodes is joined both ways or not at all
+        sten = stencil(count)
+        for d in range(sten.half):
+            k, i = np.nonzero(want[d])
+            back = want[d + sten.half][k + sten.dk[d], i + sten.di[d]]
+            assert back[grid.kinds[k + sten.dk[d], i + sten.di[d]] == ACTIVE].all()
+
+
+@pytest.mark.parametrize("count", [4, 8, 16])
+@pytest.mark.parametrize("cls", [PaperDiscrete, ConservativeDiscrete])
+def test_stencil_steps_match_numpy_reference(cls, count, rng) -> None:
+    reference = (discrete.reference_step_stencil if not cls.conservative
+                 else discrete_conservative.reference_step_2d)
+    for trial in range(8):
+        grid = random_grid(rng)
+        p = Params(alpha=rng.uniform(0.5, 2.0), beta=rng.uniform(0.0, 3.0),
+                   gamma=rng.uniform(0.5, 2.0), directions=count)
+        u, v, f = stencil_state(rng, grid, p.alpha, count)
+        model = cls(p, grid)
+        dt = model.stable_step(u, v) * rng.choice([0.3, 1.0])
+        bound, extra = np.inf, {}
+        if cls.conservative and trial % 2 == 0:
+            f[:] = 0.0
+            bound = float((u + v).max()) * rng.choice([1.0, 0.8])
+            extra = {"bound": bound}
+        u_out, v_out = np.empty_like(u), np.empty_like(v)
+        out = model.step(u, v, f, dt, u_out, v_out, bound)
+        u_ref, v_ref, out_ref = reference(u, v, f, grid.kinds, dt, grid.dx, p, **extra)
+        np.testing.assert_allclose(u_out, u_ref, rtol=0, atol=1e-14 * max(1.0, u.max()))
+        np.testing.assert_allclose(v_out, v_ref, rtol=0, atol=1e-13 * max(float(v.max()), 1e-300))
+        assert out == pytest.approx(out_ref, rel=1e-12, abs=1e-16)
+        if count == 4 and not cls.conservative:  # the stencil reference is Section 8's
+            u4, v4, _ = discrete.reference_step_2d(u, v, f, grid.kinds, dt, grid.dx, p)
+            np.testing.assert_allclose(u4, u_ref, atol=1e-15)
+            np.testing.assert_allclose(v4, v_ref, atol=1e-15)
+
+
+@pytest.mark.parametrize("count", [8, 16])
+@pytest.mark.parametrize("cls", [PaperDiscrete, ConservativeDiscrete])
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_stencil_step_keeps_section_5_and_the_ledger(cls, count, seed) -> None:
+    """Properties 5.1-5.4 along every direction of the stencil, at the stable step."""
+    rng = np.random.default_rng(seed)
+    grid = random_grid(rng)
+    p = Params(alpha=rng.uniform(0.5, 2.0), beta=rng.uniform(0.0, 3.0),
+               gamma=rng.uniform(0.5, 2.0), directions=count)
+    u, v, f = stencil_state(rng, grid, p.alpha, count)
+    f[:] = 0.0
+    model = cls(p, grid)
+    dt = model.stable_step(u, v)
+    bound = float((u + v).max())
+    u1, v1 = np.empty_like(u), np.empty_like(v)
+    outflow = model.step(u, v, f, dt, u1, v1, bound)
+    info = np.zeros(6)
+    s = model.stencil
+    code = checks.check_stencil(u, v, u1, v1, grid.dx, p.alpha, bound, 1e-12, 15, info,
+                                grid.kinds, model.open_directions, s.dk, s.di, s.h)
+    assert code == checks.OK, checks.MESSAGES.get(code)
+    if cls.conservative:
+        change = grid.integrate(u1 + v1) - grid.integrate(u + v)
+        assert change == pytest.approx(-outflow, abs=1e-15 * max(1.0, grid.integrate(v)))

@@ -11,7 +11,10 @@ import numpy as np
 
 from grainflow.kernels.frames2d import frame_2d
 
-__all__ = ["frame_diagnostics", "max_slope", "max_slope_2d", "property_report", "summary"]
+__all__ = [
+    "anisotropy", "frame_diagnostics", "max_slope", "max_slope_2d", "property_report",
+    "stencil_slope", "summary",
+]
 
 
 def max_slope(u: np.ndarray, dx: float) -> float:
@@ -102,3 +105,71 @@ def summary(ds: Any) -> dict[str, Any]:
         "outflow": float(ds["outflow"].values[-1]),
         "wall_seconds": float(ds.attrs["wall_seconds"]),
     }
+
+
+def _bilinear(u: np.ndarray, x0: float, y0: float, dx: float, px: np.ndarray, py: np.ndarray
+              ) -> np.ndarray:
+    """Bilinear interpolation of nodal ``u`` (nodes at ``x0 + i*dx``, ``y0 + k*dx``)."""
+    fi, fk = (px - x0) / dx, (py - y0) / dx
+    i = np.clip(np.floor(fi).astype(int), 0, u.shape[1] - 2)
+    k = np.clip(np.floor(fk).astype(int), 0, u.shape[0] - 2)
+    a, b = fi - i, fk - k
+    return ((1 - a) * (1 - b) * u[k, i] + a * (1 - b) * u[k, i + 1]
+            + (1 - a) * b * u[k + 1, i] + a * b * u[k + 1, i + 1])
+
+
+def anisotropy(u: np.ndarray, x: np.ndarray, y: np.ndarray, centre: tuple[float, float],
+               angles: int = 32, floor: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """How far a pile is from round: the spread of its drop from the top over directions.
+
+    For radii ``r`` (multiples of ``dx``, from ``2*dx`` out to the pile's foot in its least
+    reaching direction) the drop ``u(centre) - u(r, theta)`` is taken along ``angles`` rays
+    (bilinear interpolation between nodes) and the ratio of its largest to its smallest value
+    over the rays is returned: 1 for a pile of revolution. Radii where the smallest drop is
+    below ``floor`` times the height at the centre are left out (near the top, where the
+    interpolation error dominates).
+
+    Returns
+    -------
+    (r, ratio)
+        The radii and the largest over smallest drop at each.
+    """
+    dx = float(x[1] - x[0])
+    top = float(_bilinear(u, float(x[0]), float(y[0]), dx, np.array([centre[0]]),
+                          np.array([centre[1]]))[0])
+    theta = np.linspace(0.0, 2 * np.pi, angles, endpoint=False)
+    out_r, out_q = [], []
+    r = 2 * dx
+    while True:
+        px, py = centre[0] + r * np.cos(theta), centre[1] + r * np.sin(theta)
+        if px.min() < x[0] or px.max() > x[-1] or py.min() < y[0] or py.max() > y[-1]:
+            break
+        h = _bilinear(u, float(x[0]), float(y[0]), dx, px, py)
+        if (h <= 0).any():  # past the foot in some direction
+            break
+        drop = top - h
+        if drop.min() > floor * top:
+            out_r.append(r)
+            out_q.append(float(drop.max() / drop.min()))
+        r += dx
+    return np.asarray(out_r), np.asarray(out_q)
+
+
+def stencil_slope(u: np.ndarray, dx: float, kinds: np.ndarray | None = None) -> float:
+    """Largest slope of ``u`` along the 16 directions of the round stencil (axes, diagonals and
+    knight's moves, :mod:`grainflow.kernels.stencil`), pairs with a wall left out: the angle of
+    repose a pile keeps in more directions than the axes of (8.4)."""
+    from grainflow.kernels.stencil import stencil
+
+    st = stencil(16)
+    wall = np.zeros(u.shape, bool) if kinds is None else kinds == 2
+    out = 0.0
+    ny, nx = u.shape
+    for d in range(st.half):
+        a, b = int(st.dk[d]), int(st.di[d])
+        ks, ki = slice(max(0, -a), min(ny, ny - a)), slice(max(0, -b), min(nx, nx - b))
+        here, there = u[ks, ki], u[ks.start + a: ks.stop + a, ki.start + b: ki.stop + b]
+        ok = ~(wall[ks, ki] | wall[ks.start + a: ks.stop + a, ki.start + b: ki.stop + b])
+        if ok.any():
+            out = max(out, float(np.abs(here - there)[ok].max()) / (float(st.h[d]) * dx))
+    return out

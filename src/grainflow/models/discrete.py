@@ -32,8 +32,9 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from grainflow.grids import ACTIVE, WALL, Grid
-from grainflow.kernels import discrete1d, discrete2d, rates
+from grainflow.grids import ACTIVE, SINK, WALL, Grid
+from grainflow.kernels import advective2d, discrete1d, discrete2d, rates
+from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
 
 if TYPE_CHECKING:
@@ -65,6 +66,14 @@ def transport_rate(
     ua, ub, vs, rows = scratch
     eps = TIE_RTOL * alpha * dx
     conservative = model.conservative
+    st = getattr(model, "stencil", None)
+    if u.ndim == 2 and st is not None and st.count > 4 and not conservative:
+        kinds, opn = model._kinds, model.open_directions
+        for est, t in ((ua, 0.0), (ub, dt)):
+            advective2d.deposit(u, v, kinds, opn, st.dk, st.di, st.h, t, dx, alpha, gamma, eps,
+                                est, vs)
+        return float(advective2d.rate_paper(ua, ub, v, kinds, opn, st.dk, st.di, st.h, dx,
+                                            alpha, rows))
     if u.ndim == 2:
         kinds = model._kinds
         discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
@@ -125,6 +134,8 @@ class PaperDiscrete:
         self._rows = np.zeros(grid.shape[0])
         if grid.ndim == 2:  # Section 8: the 2-D kernels, with the table's node kinds
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
+            self.stencil = stencil(params.directions)
+            self.open_directions = open_directions(self._kinds, self.stencil)
         # the stable step's two estimates of the new standing layer; its v* is the step's
         # (the step writes it before reading it)
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows)
@@ -132,8 +143,10 @@ class PaperDiscrete:
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
         # the transport rate of the state, between one critical higher neighbour and the worst
-        # case of Remark 4.1 (2 in 1-D, 4 in 2-D, each at most alpha*dx above)
-        return discrete_stable_step(self, u, v, 2.0 if v.ndim == 1 else 4.0, self._scratch)
+        # case of Remark 4.1 (2 in 1-D, 4 in 2-D, each at most alpha*dx above; on a stencil
+        # the sum of 1/h over its directions, each at most alpha*h*dx above)
+        worst = 2.0 if v.ndim == 1 else float((1.0 / self.stencil.h).sum())
+        return discrete_stable_step(self, u, v, worst, self._scratch)
 
     def step(
         self,
@@ -150,6 +163,14 @@ class PaperDiscrete:
         ``bound`` (the level of Property 5.1) is not needed: the advective update keeps it.
         """
         p = self.params
+        if u.ndim == 2 and self.stencil.count > 4:
+            st = self.stencil
+            return float(
+                advective2d.step_paper(
+                    u, v, f, self._kinds, self.open_directions, st.dk, st.di, st.h, dt,
+                    self.grid.dx, p.alpha, p.beta, p.gamma, u_out, v_out, self._vs, self._rows,
+                )
+            )
         if u.ndim == 2:
             return float(
                 discrete2d.step_paper(
@@ -295,5 +316,89 @@ def reference_step_2d(
     to_sink = sum(r[d, 1:-1, 1:-1] * (kn[d] == 0) for d in range(4))
     gain = sum(np.where(up > eps, t * up, 0.0) for up, t in zip(ups, toward, strict=True))
     loss = np.where(higher, dt * p.beta / dx**2 * gain * vc, np.where(lower, vc, 0.0))
+    outflow = float((to_sink * loss)[act].sum()) * dx * dx
+    return u_new, v_new, outflow
+
+
+# --- the same on a stencil of 4, 8 or 16 directions ---------------------------------------
+
+
+def shifted(a: np.ndarray, dk: int, di: int, fill: float = 0.0) -> np.ndarray:
+    """``a[k + dk, i + di]`` at every node ``(k, i)``, ``fill`` where that is off the array."""
+    out = np.full(a.shape, fill, dtype=a.dtype)
+    ny, nx = a.shape
+    ks, ki = slice(max(0, -dk), min(ny, ny - dk)), slice(max(0, -di), min(nx, nx - di))
+    out[ks, ki] = a[ks.start + dk: ks.stop + dk, ki.start + di: ki.stop + di]
+    return out
+
+
+def reference_open(kinds: np.ndarray, count: int) -> np.ndarray:
+    """``open[d, k, i]``: direction ``d`` of the stencil is open from node ``(k, i)``."""
+    st = stencil(count)
+    act = kinds == ACTIVE
+    out = np.zeros((count, *kinds.shape), bool)
+    for d, (a, b) in enumerate(zip(st.dk.tolist(), st.di.tolist(), strict=True)):
+        target = shifted(kinds, a, b, WALL)
+        ok = act & (target != WALL)
+        if a and b:  # the cells the segment passes between must be on the table
+            if abs(a) == abs(b):
+                cells = [(a, 0), (0, b)]
+            elif abs(b) == 2:
+                cells = [(0, b // 2), (a, b // 2)]
+            else:
+                cells = [(a // 2, 0), (a // 2, b)]
+            for c in cells:
+                ok &= shifted(kinds, *c, fill=SINK) == ACTIVE
+        out[d] = ok
+    return out
+
+
+def reference_step_stencil(
+    u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
+    p: Params,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """One 2-D step of :class:`PaperDiscrete` on the stencil of ``p.directions`` in NumPy.
+
+    Returns ``(u_new, v_new, outflow)``; with 4 directions it is :func:`reference_step_2d`.
+    """
+    st = stencil(p.directions)
+    dks, dis, hs = st.dk.tolist(), st.di.tolist(), st.h.tolist()
+    eps = TIE_RTOL * p.alpha * dx
+    act = kinds == ACTIVE
+    opn = reference_open(kinds, st.count)
+    nbs = [shifted(u, dks[d], dis[d]) for d in range(st.count)]
+    g = np.stack([np.where(opn[d], (u - nbs[d]) / hs[d], -np.inf) for d in range(st.count)])
+    top = g.max(axis=0)
+    ceiling = np.stack([np.where(opn[d], nbs[d] + p.alpha * hs[d] * dx, np.inf)
+                        for d in range(st.count)]).min(axis=0)
+    slope = np.minimum(np.where(top > eps, top, 0.0) / dx, p.alpha)
+    du = np.where(top > eps, p.gamma * dt * (p.alpha - slope) * v,
+                  np.minimum(v, np.maximum(ceiling - u, 0.0)))
+    u_new = np.where(act, u + du, u)
+    vs = np.where(act, v - (u_new - u), 0.0)
+    g = np.stack([np.where(opn[d], (u_new - shifted(u_new, dks[d], dis[d])) / hs[d], -np.inf)
+                  for d in range(st.count)])
+    top = g.max(axis=0)
+    steep = (g > eps) & (g >= top - eps) & (top > eps) & act
+    r = steep / np.maximum(steep.sum(axis=0), 1)  # r[d]: share of a node toward d
+    c = dt * p.beta / dx**2
+    flux = np.zeros_like(u)
+    speed = np.zeros_like(u)
+    higher = np.zeros(u.shape, bool)
+    lower = np.zeros(u.shape, bool)
+    for d in range(st.count):
+        back = (d + st.half) % st.count
+        rise = np.where(opn[d], -g[d], 0.0)  # reduced rise toward d
+        up = opn[d] & (rise > eps)
+        higher |= up
+        lower |= opn[d] & (rise < -eps)
+        r_in = np.where(up, shifted(r[back], dks[d], dis[d]) * rise / hs[d], 0.0)
+        flux += r_in * (shifted(vs, dks[d], dis[d]) - vs)
+        speed += r_in
+    v_new = np.where(higher, vs + c * flux, np.where(lower, 0.0, vs))
+    v_new = np.where(act, v_new + dt * f, 0.0)
+    loss = np.where(higher, c * speed * vs, np.where(lower, vs, 0.0))
+    to_sink = sum(r[d] * (opn[d] & (shifted(kinds, dks[d], dis[d], ACTIVE) == SINK))
+                  for d in range(st.count))
     outflow = float((to_sink * loss)[act].sum()) * dx * dx
     return u_new, v_new, outflow

@@ -42,7 +42,12 @@ from grainflow.grids import ACTIVE, SINK, WALL, Grid
 from grainflow.kernels import conservative2d, discrete1d
 from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
-from grainflow.models.discrete import discrete_stable_step, reference_shares
+from grainflow.models.discrete import (
+    discrete_stable_step,
+    reference_open,
+    reference_shares,
+    shifted,
+)
 
 __all__ = ["ConservativeDiscrete", "reference_step"]
 
@@ -154,36 +159,6 @@ def reference_step(
     v_new = np.zeros_like(v)
     v_new[1:-1] = vs[1:-1] - q_l[1:-1] - q_r[1:-1] + q_r[:-2] + q_l[2:] + dt * f[1:-1]
     return u_new, v_new, float((q_l[1] + q_r[-2]) * dx)
-
-
-def shifted(a: np.ndarray, dk: int, di: int, fill: float = 0.0) -> np.ndarray:
-    """``a[k + dk, i + di]`` at every node ``(k, i)``, ``fill`` where that is off the array."""
-    out = np.full(a.shape, fill, dtype=a.dtype)
-    ny, nx = a.shape
-    ks, ki = slice(max(0, -dk), min(ny, ny - dk)), slice(max(0, -di), min(nx, nx - di))
-    out[ks, ki] = a[ks.start + dk: ks.stop + dk, ki.start + di: ki.stop + di]
-    return out
-
-
-def reference_open(kinds: np.ndarray, count: int) -> np.ndarray:
-    """``open[d, k, i]``: direction ``d`` of the stencil is open from node ``(k, i)``."""
-    st = stencil(count)
-    act = kinds == ACTIVE
-    out = np.zeros((count, *kinds.shape), bool)
-    for d, (a, b) in enumerate(zip(st.dk.tolist(), st.di.tolist(), strict=True)):
-        target = shifted(kinds, a, b, WALL)
-        ok = act & (target != WALL)
-        if a and b:  # the cells the segment passes between must be on the table
-            if abs(a) == abs(b):
-                cells = [(a, 0), (0, b)]
-            elif abs(b) == 2:
-                cells = [(0, b // 2), (a, b // 2)]
-            else:
-                cells = [(a // 2, 0), (a // 2, b)]
-            for c in cells:
-                ok &= shifted(kinds, *c, fill=SINK) == ACTIVE
-        out[d] = ok
-    return out
 
 
 def reference_step_2d(
