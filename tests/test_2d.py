@@ -191,8 +191,8 @@ def test_peak_shares_equally_among_steepest_directions(lower: int) -> None:
 # --- the examples (coarse meshes, short runs) ---------------------------------------------
 
 
-def test_cone_is_a_pile_with_critical_axis_slopes_and_not_round() -> None:
-    ds = simulate(example("cone", **{"grid.n": [40, 40], "run.t_end": 2.0}))
+def test_diamond_is_a_pile_with_critical_axis_slopes_and_not_round() -> None:
+    ds = simulate(example("diamond", **{"grid.n": [40, 40], "run.t_end": 2.0}))
     assert False not in property_report(ds).values()
     assert np.abs(ds["ledger_error"].values).max() <= 1e-12 * float(ds["inflow"].values[-1])
     u = ds["u"].values[-1]
@@ -209,8 +209,8 @@ def test_cone_is_a_pile_with_critical_axis_slopes_and_not_round() -> None:
 
 
 def test_cone_with_the_paper_variant_keeps_the_properties() -> None:
-    ds = simulate(example("cone", **{"grid.n": [30, 30], "run.t_end": 1.0,
-                                     "model.name": "discrete"}))
+    ds = simulate(example("diamond", **{"grid.n": [30, 30], "run.t_end": 1.0,
+                                        "model.name": "discrete"}))
     assert False not in property_report(ds).values()
     assert ds.attrs["conservative"] == 0
 
@@ -366,3 +366,21 @@ def test_check_2d_takes_no_slope_toward_a_wall() -> None:
     kinds[2, 1] = ACTIVE  # now an open neighbour 0.3 lower: too steep
     assert checks.check_2d(*args, kinds=kinds) == checks.SLOPE
     assert int(info[0]) == 2 * 5 + 2
+
+
+def test_cone_with_sixteen_directions_is_round() -> None:
+    """The same source with the paper's four directions grows a diamond; with sixteen, a cone:
+    the drop from the top agrees in every direction (32 rays) far better, and no slope along
+    the axes, diagonals or knight's moves exceeds alpha (the diamond's diagonals do)."""
+    from grainflow.diagnostics import anisotropy
+
+    spread, steepest = {}, {}
+    for name in ("cone", "diamond"):
+        ds = simulate(example(name, **{"grid.n": [40, 40], "run.t_end": 2.0}))
+        assert False not in property_report(ds).values()
+        u = ds["u"].values[-1]
+        r, ratio = anisotropy(u, ds["x"].values, ds["y"].values, (0.5, 0.5))
+        spread[name] = float(ratio[r >= 0.1].max())
+        steepest[name] = float(ds["steepest_slope"].values.max())
+    assert spread["cone"] < 1.08 and spread["diamond"] > 1.2
+    assert steepest["cone"] <= 1.0 + 1e-9 < 1.1 < steepest["diamond"]

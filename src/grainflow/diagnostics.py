@@ -43,8 +43,10 @@ def max_slope_2d(grid: Any, u: np.ndarray) -> float:
 def frame_diagnostics(grid: Any, u: np.ndarray, v: np.ndarray) -> dict[str, float]:
     """``mass``, ``max_height`` and ``max_slope`` of one frame.
 
-    On a 2-D table also ``footprint``, the area ``dx**2 * #{nodes with u + v > 0}``, and
-    ``volume``, the integral of ``u + v`` (the same number as ``mass``, named for 2-D).
+    On a 2-D table also ``footprint``, the area ``dx**2 * #{nodes with u + v > 0}``,
+    ``volume``, the integral of ``u + v`` (the same number as ``mass``, named for 2-D), and
+    ``steepest_slope``, the largest slope along the 16 directions of the round stencil
+    (:func:`stencil_slope`; ``max_slope`` is the axis slope of (8.4)).
     """
     if getattr(grid, "ndim", 1) == 2:
         rows = np.empty((u.shape[0], 4))
@@ -57,6 +59,7 @@ def frame_diagnostics(grid: Any, u: np.ndarray, v: np.ndarray) -> dict[str, floa
             "max_slope": step / grid.dx,
             "footprint": grid.cell_measure * count,
             "volume": volume,
+            "steepest_slope": stencil_slope(u, grid.dx, grid.kinds),
         }
     h = u + v
     return {

@@ -42,6 +42,8 @@ _TABLE = [
     ),
     Field("steps", "1", "accepted steps", "accepted steps since t=0"),
     Field("footprint", "L^2", "footprint", "area where u+v > 0"),
+    Field("steepest_slope", "1", "max slope of u in 16 directions",
+          "largest slope of u along the axes, the diagonals and the knight's moves"),
     Field("volume", "L^3", "volume", "integral of u+v over the table"),
 ]
 

@@ -59,7 +59,7 @@ def atomic_file(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
 
 _SCALARS = ("mass", "max_height", "max_slope", "inflow", "outflow", "ledger_error", "steps")
 #: Diagnostics of 2-D tables only, recorded when the frame diagnostics provide them.
-_SCALARS_2D = ("footprint", "volume")
+_SCALARS_2D = ("footprint", "volume", "steepest_slope")
 
 
 class FrameRecorder:
