@@ -143,3 +143,29 @@ def test_missing_file_and_invalid_toml(tmp_path: Path) -> None:
         Scenario.from_toml(bad)
     with pytest.raises(ScenarioError, match=r"missing required key 'run\.t_end'"):
         Scenario.from_dict({"grid": {"n": 10}})
+
+
+@pytest.mark.parametrize(("data", "message"), [
+    ({"model": {"name": "discrete", "directions": 8}},
+     r"directions is for the 2-D discrete models .* not for 'discrete' on a 1-D table"),
+    ({"model": {"name": "hk", "directions": 16}, "grid": {"length": [1.0, 1.0], "n": [10, 10]}},
+     r"directions is for the 2-D discrete models .* not for 'hk' on a 2-D table"),
+    ({"model": {"name": "discrete", "directions": 6},
+      "grid": {"length": [1.0, 1.0], "n": [10, 10]}}, r"directions must be 4, 8 or 16, got 6"),
+    ({"model": {"name": "discrete", "directions": 8.0},
+      "grid": {"length": [1.0, 1.0], "n": [10, 10]}}, r"directions must be an integer"),
+])
+def test_directions_are_refused_where_they_do_not_apply(data: dict[str, Any], message: str
+                                                        ) -> None:
+    data = {**data, "run": {"t_end": 1.0}}
+    with pytest.raises(ScenarioError, match=message):
+        Scenario.from_dict(data)
+
+
+def test_another_model_drops_the_stencil_of_a_discrete_scenario() -> None:
+    sc = Scenario.from_dict({"model": {"name": "discrete-conservative", "directions": 16},
+                             "grid": {"length": [1.0, 1.0], "n": [10, 10]},
+                             "run": {"t_end": 1.0}})
+    assert sc.params.directions == 16
+    assert sc.with_overrides({"model.name": "hk"}).params.directions == 4
+    assert sc.with_overrides({"model.name": "discrete"}).params.directions == 16

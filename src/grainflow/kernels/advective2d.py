@@ -15,35 +15,46 @@ from numba import njit, prange
 
 from grainflow.kernels.constants import ACTIVE, SINK
 
-__all__ = ["deposit", "rate_paper", "share_toward", "step_paper"]
+__all__ = ["deposit", "rate_paper", "share_toward", "shares", "step_paper"]
+
+
+@njit(cache=True, parallel=True)
+def shares(u: np.ndarray, kinds: np.ndarray, opn: np.ndarray, dk: np.ndarray, di: np.ndarray,
+           h: np.ndarray, eps: float, mask: np.ndarray, share: np.ndarray) -> None:
+    """The splitting coefficients of every node: ``mask`` has the bits of its steepest lower
+    directions (those within ``eps`` of its largest reduced drop), ``share`` is ``1/m`` for
+    ``m`` of them (0 and no bits at a node with no lower neighbour, or off the table)."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        for i in range(nx):
+            mask[k, i] = 0
+            share[k, i] = 0.0
+            if kinds[k, i] != ACTIVE:
+                continue
+            m = opn[k, i]
+            c = u[k, i]
+            top = -np.inf
+            for d in range(dk.shape[0]):
+                if (m >> d) & 1:
+                    top = max(top, (c - u[k + dk[d], i + di[d]]) / h[d])
+            if top <= eps:
+                continue
+            bits = 0
+            count = 0
+            for d in range(dk.shape[0]):
+                if (m >> d) & 1:
+                    g = (c - u[k + dk[d], i + di[d]]) / h[d]
+                    if g > eps and g >= top - eps:
+                        bits |= 1 << d
+                        count += 1
+            mask[k, i] = bits
+            share[k, i] = 1.0 / count
 
 
 @njit(cache=True, inline="always")
-def share_toward(u: np.ndarray, kinds: np.ndarray, opn: np.ndarray, dk: np.ndarray,
-                 di: np.ndarray, h: np.ndarray, k: int, i: int, d: int, eps: float) -> float:
-    """Splitting coefficient of node ``(k, i)`` toward its direction ``d``: ``1/m`` if ``d`` is
-    one of its ``m`` steepest lower directions (within ``eps`` of the largest reduced drop),
-    else 0 (also off the table and toward a closed direction)."""
-    if kinds[k, i] != ACTIVE:
-        return 0.0
-    m = opn[k, i]
-    if not (m >> d) & 1:
-        return 0.0
-    c = u[k, i]
-    top = -np.inf
-    for e in range(dk.shape[0]):
-        if (m >> e) & 1:
-            top = max(top, (c - u[k + dk[e], i + di[e]]) / h[e])
-    g = (c - u[k + dk[d], i + di[d]]) / h[d]
-    if top <= eps or g <= eps or g < top - eps:
-        return 0.0
-    count = 0
-    for e in range(dk.shape[0]):
-        if (m >> e) & 1:
-            ge = (c - u[k + dk[e], i + di[e]]) / h[e]
-            if ge > eps and ge >= top - eps:
-                count += 1
-    return 1.0 / count
+def share_toward(mask: np.ndarray, share: np.ndarray, k: int, i: int, d: int) -> float:
+    """Splitting coefficient of node ``(k, i)`` toward its direction ``d`` (see :func:`shares`)."""
+    return share[k, i] if (mask[k, i] >> d) & 1 else 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -86,7 +97,7 @@ def step_paper(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, opn: np.ndarray,
     dk: np.ndarray, di: np.ndarray, h: np.ndarray, dt: float, dx: float, alpha: float,
     beta: float, gamma: float, u_new: np.ndarray, v_new: np.ndarray, vs: np.ndarray,
-    row_out: np.ndarray,
+    row_out: np.ndarray, mask: np.ndarray, share: np.ndarray,
 ) -> float:
     """One step of the paper's model (8.1)-(8.2), advective form, on the stencil.
 
@@ -94,13 +105,15 @@ def step_paper(
     neighbours higher than the node in the new standing layer, ``r_d`` the share of the
     neighbour's outflow that goes toward the node (upwind); ``v <- 0`` at a peak; a flat node
     keeps ``v*``. The source adds ``dt*f``. Returns the outflow: what each node next to sinks
-    loses by (8.2), times its share toward the sinks, times the cell area.
+    loses by (8.2), times its share toward the sinks, times the cell area. ``mask`` and
+    ``share`` are scratch for the splitting coefficients of the new layer (:func:`shares`).
     """
     ny, nx = u.shape
     count = dk.shape[0]
     half = count // 2
     eps = 1e-9 * alpha * dx
     deposit(u, v, kinds, opn, dk, di, h, dt, dx, alpha, gamma, eps, u_new, vs)
+    shares(u_new, kinds, opn, dk, di, h, eps, mask, share)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
         out_row = 0.0
@@ -126,8 +139,7 @@ def step_paper(
                 if g > eps:
                     higher = True
                     back = d + half if d < half else d - half  # from the neighbour to here
-                    r_in = share_toward(u_new, kinds, opn, dk, di, h, kk, ii, back, eps)
-                    r_in *= g / h[d]
+                    r_in = share_toward(mask, share, kk, ii, back) * (g / h[d])
                     flux += r_in * (vs[kk, ii] - vc)
                     speed += r_in
                 elif g < -eps:
@@ -143,7 +155,7 @@ def step_paper(
                 r = 0.0
                 for d in range(count):
                     if (m >> d) & 1 and kinds[k + dk[d], i + di[d]] == SINK:
-                        r += share_toward(u_new, kinds, opn, dk, di, h, k, i, d, eps)
+                        r += share_toward(mask, share, k, i, d)
                 out_row += r * loss
         row_out[k] = out_row
     total = 0.0
@@ -156,16 +168,20 @@ def step_paper(
 def rate_paper(
     ua: np.ndarray, ub: np.ndarray, v: np.ndarray, kinds: np.ndarray, opn: np.ndarray,
     dk: np.ndarray, di: np.ndarray, h: np.ndarray, dx: float, alpha: float, rows: np.ndarray,
+    mask_a: np.ndarray, share_a: np.ndarray, mask_b: np.ndarray, share_b: np.ndarray,
 ) -> float:
     """Largest ``S = sum_d r_d*min(rise_d, alpha*h_d*dx)/h_d**2`` (height units) of the paper
     variant on the stencil, over the nodes that carry rolling matter or receive it; on the two
     estimates ``ua``, ``ub`` of the new standing layer as :mod:`grainflow.kernels.rates` does
     (each neighbour counts if it is higher in either, with the larger rise and share).
-    ``dt <= dx**2/(beta*S)`` makes (8.2) a convex combination. ``rows`` is per-row scratch."""
+    ``dt <= dx**2/(beta*S)`` makes (8.2) a convex combination. ``rows`` is per-row scratch,
+    the masks and shares scratch for the splitting coefficients of each estimate."""
     ny, nx = ua.shape
     count = dk.shape[0]
     half = count // 2
     eps = 1e-9 * alpha * dx
+    shares(ua, kinds, opn, dk, di, h, eps, mask_a, share_a)
+    shares(ub, kinds, opn, dk, di, h, eps, mask_b, share_b)
     for k in prange(ny):
         top = 0.0
         for i in range(nx):
@@ -183,8 +199,8 @@ def rate_paper(
                 g = max(ga, gb)
                 if g > eps:
                     back = d + half if d < half else d - half
-                    r = max(share_toward(ua, kinds, opn, dk, di, h, kk, ii, back, eps),
-                            share_toward(ub, kinds, opn, dk, di, h, kk, ii, back, eps))
+                    r = max(share_toward(mask_a, share_a, kk, ii, back),
+                            share_toward(mask_b, share_b, kk, ii, back))
                     s += r * min(g, alpha * dx) / h[d]
                     moving = moving or v[kk, ii] > 0.0
             if moving:

@@ -73,7 +73,7 @@ def transport_rate(
             advective2d.deposit(u, v, kinds, opn, st.dk, st.di, st.h, t, dx, alpha, gamma, eps,
                                 est, vs)
         return float(advective2d.rate_paper(ua, ub, v, kinds, opn, st.dk, st.di, st.h, dx,
-                                            alpha, rows))
+                                            alpha, rows, *model._shares))
     if u.ndim == 2:
         kinds = model._kinds
         discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
@@ -136,6 +136,9 @@ class PaperDiscrete:
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
             self.stencil = stencil(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
+            if self.stencil.count > 4:  # the splitting coefficients of two layers
+                self._shares = (np.zeros(grid.shape, np.uint32), np.zeros(grid.shape),
+                                np.zeros(grid.shape, np.uint32), np.zeros(grid.shape))
         # the stable step's two estimates of the new standing layer; its v* is the step's
         # (the step writes it before reading it)
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows)
@@ -169,6 +172,7 @@ class PaperDiscrete:
                 advective2d.step_paper(
                     u, v, f, self._kinds, self.open_directions, st.dk, st.di, st.h, dt,
                     self.grid.dx, p.alpha, p.beta, p.gamma, u_out, v_out, self._vs, self._rows,
+                    *self._shares[:2],
                 )
             )
         if u.ndim == 2:
