@@ -73,7 +73,7 @@ def transport_rate(
             advective2d.deposit(u, v, kinds, opn, st.dk, st.di, st.h, t, dx, alpha, gamma, eps,
                                 est, vs)
         return float(advective2d.rate_paper(ua, ub, v, kinds, opn, st.dk, st.di, st.h, dx,
-                                            alpha, rows, *model._shares))
+                                            alpha, rows, *model._shares))  # type: ignore[union-attr]
     if u.ndim == 2:
         kinds = model._kinds
         discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
