@@ -18,6 +18,8 @@ Sections:
              the three readings of :data:`READINGS`, on a 1-D and a 2-D pile and on
              ``conveyor`` (a source on an empty table).
 ``threads``  where a second thread starts to pay on the 2-D kernels (small tables).
+``stencils`` both 2-D discrete variants with 4, 8 and 16 directions, and the cost per
+             direction against the four-direction kernel.
 ``2d``       the 2-D discrete kernels with the stepper's check against the fused C loop of
              ``c_reference/step2d.c`` (built here with the system compiler, ``-O3``, and with
              ``-fopenmp`` for more threads) and a plain NumPy version, at each size and thread
@@ -151,14 +153,16 @@ def conveyor_1d(n: int, model: str) -> Any:
         {"model.name": model, "grid.n": n, "run.save_every": 3.0})
 
 
-def pile_2d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0) -> Any:
+def pile_2d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0,
+            directions: int | None = None) -> Any:
     from grainflow.scenario import Scenario
 
     run: dict[str, Any] = {"t_end": t_end, "save_every": t_end}
     if max_steps is not None:
         run["max_steps"] = max_steps
+    stencil = {} if directions is None else {"directions": directions}
     return Scenario.from_dict({
-        "model": {"name": model, "alpha": 1.0, "beta": 1.0, "gamma": 1.0},
+        "model": {"name": model, "alpha": 1.0, "beta": 1.0, "gamma": 1.0, **stencil},
         "grid": {"length": [1.0, 1.0], "n": [n, n]},
         "initial": {"u": "0.8*minimum(minimum(x, 1 - x), minimum(y, 1 - y))",
                     "v": "0.01*((x - 0.5)**2 + (y - 0.5)**2 < 0.1)"},
@@ -610,6 +614,37 @@ def section_2d(args: argparse.Namespace) -> list[Row]:
     return rows
 
 
+# --- section: stencils (the cost of 8 and 16 directions) ------------------------------------
+
+
+def section_stencils(args: argparse.Namespace) -> list[Row]:
+    """Step + check of both discrete variants with 4, 8 and 16 directions on one thread, and
+    the cost per direction against the four-direction kernel of the same variant."""
+    from grainflow import threads as gthreads
+
+    rows: list[Row] = []
+    n = min(args.sizes) if args.quick else 512
+    for model in ("discrete", "discrete-conservative"):
+        cases = {d: KernelCase(pile_2d(n, model, directions=d)) for d in (4, 8, 16)}
+        variants: dict[str, Callable[[int], Any]] = {}
+        for d, case in cases.items():
+            def run(count: int, case: KernelCase = case) -> None:
+                with gthreads.using(1):
+                    case(count)
+            variants[str(d)] = run
+        counts = {k: calibrate(partial(r, 1)) for k, r in variants.items()}
+        best = interleaved(variants, counts, args.repeats)
+        per = {d: best[str(d)] / counts[str(d)] / d for d in cases}
+        nodes = (n + 1) ** 2
+        for d in cases:
+            rows.append(row("stencils", f"{model} + check, {d} directions", f"{n}^2", threads=1,
+                            seconds=best[str(d)] / counts[str(d)],
+                            mcups=counts[str(d)] * nodes / best[str(d)] / 1e6,
+                            note=f"{per[d] / per[4]:.2f}x the 4-direction cost per direction"
+                                 + ("" if d == 4 else " (target <= 1.5)")))
+    return rows
+
+
 # --- section: threads (where a second thread starts to pay) --------------------------------
 
 
@@ -818,7 +853,7 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", default="startup,1d,steps,threads,2d,hk",
+    parser.add_argument("--only", default="startup,1d,steps,threads,2d,stencils,hk",
                         help="comma-separated sections (default: all)")
     parser.add_argument("--sizes", default=None, help="2-D sizes N (N x N intervals)")
     parser.add_argument("--threads", default="1,2", help="thread counts, e.g. 1,2")
@@ -844,7 +879,8 @@ def main(argv: list[str] | None = None) -> int:
     default_sizes = "64,256" if args.quick else "256,1024,4096"
     args.sizes = [int(s) for s in (args.sizes or default_sizes).split(",") if s]
     sections = {"startup": section_startup, "1d": section_1d, "steps": section_steps,
-                "threads": section_threads, "2d": section_2d, "hk": section_hk}
+                "threads": section_threads, "2d": section_2d, "stencils": section_stencils,
+                "hk": section_hk}
     chosen = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = [s for s in chosen if s not in sections]
     if unknown:
