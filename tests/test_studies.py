@@ -165,7 +165,7 @@ def test_cli_convergence_prints_and_saves_the_table(tmp_path: Path) -> None:
         "convergence", "example-7.1", "--n", "20,40,80", "--at", "0.5", "--out", str(tmp_path),
         "--model", "discrete,discrete-conservative", "-q"])
     assert result.exit_code == 0, result.output
-    assert "sup|du|" in result.output and "20 ->   40" in result.output
+    assert "sup|du|" in result.output and "20 -> 40" in result.output
     assert "against the reference n = 80" in result.output
     with (tmp_path / "convergence-example-7.1.csv").open() as fh:
         rows = list(csv.DictReader(fh))
@@ -213,6 +213,7 @@ def test_convergence_table_gives_no_rate_on_the_first_row() -> None:
     block = lines.index("consecutive members:")
     first, second = lines[block + 2], lines[block + 3]
     assert first.split()[4] == "-" and second.split()[4] != "-"  # the sup|du| rate column
+    assert first.split()[:3] == ["20", "->", "40"]
     assert "from the previous row to this one" in st.table()
 
 

@@ -246,14 +246,14 @@ class ConvergenceStudy:
             if not rows:
                 continue
             lines.append(f"{title}:")
-            lines.append(" ".join(f"{c:>10s}" for c in cols))
+            lines.append(f"{cols[0]:>15s} " + " ".join(f"{c:>10s}" for c in cols[1:]))
             for r in rows:
-                cells = [f"{self._label(r.coarse):>4s} ->{self._label(r.fine):>5s}"]
+                cells = [f"{self._label(r.coarse):>6s} -> {self._label(r.fine):<6s}"]
                 for norm in _NORMS:
                     cells.append(f"{getattr(r, norm):10.3e}")
                     rate = getattr(r, f"rate_{norm}")
                     cells.append(f"{rate:10.2f}" if math.isfinite(rate) else f"{'-':>10s}")
-                lines.append(" ".join(f"{c:>10s}" for c in cells))
+                lines.append(f"{cells[0]:>15s} " + " ".join(f"{c:>10s}" for c in cells[1:]))
         for run in self.runs:
             lines.append(
                 f"  {self.parameter}={self._label(run['value']):<6s} steps {run['steps']:<8d} "
