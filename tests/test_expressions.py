@@ -68,3 +68,49 @@ def test_domain_errors_are_scenario_errors() -> None:
 def test_syntax_errors_are_scenario_errors() -> None:
     with pytest.raises(ScenarioError, match="cannot parse"):
         evaluate("0.8*(x", {"x": X}, "here")
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["sqrt(x, x)", "abs(x + 1, x)", "exp(x, x)", "minimum(x, x)*0 + sqrt(x, out=x)",
+     "sqrt(x, where=x > 0)", "sqrt(x, dtype=1)", "hypot(x, x, x)", "where(x > 0.5, x)",
+     "clip(x, 0, 1, x)", "sign()", "heaviside(x)"],
+)
+def test_functions_take_exactly_their_own_arguments(text: str) -> None:
+    grid_x = np.linspace(0.0, 1.0, 11)
+    before = grid_x.copy()
+    with pytest.raises(ScenarioError) as info:
+        evaluate(text, {"x": grid_x}, "pile.toml [initial] u", shape=grid_x.shape)
+    assert "argument" in str(info.value) and "\n" not in str(info.value)
+    assert np.array_equal(grid_x, before)  # the grid's coordinates are untouched
+
+
+def test_expressions_see_read_only_variables_and_return_a_copy() -> None:
+    grid_x = np.linspace(0.0, 1.0, 11)
+    out = evaluate("minimum(x)", {"x": grid_x}, "here")
+    out[:] = -1.0  # the result is the caller's own array
+    assert grid_x[1] == 0.1
+    assert np.shares_memory(out, grid_x) is False
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("- " * 999 + "x", "nested more than 100 levels deep"),
+        ("+".join(["x"] * 998), "nested more than 100 levels deep"),
+        ("(" * 250 + "x" + ")" * 250, "cannot parse"),
+        ("x + " * 600 + "x", "longer than the limit of 2000"),
+        ("0*(-1)**0.5 + x", "complex number"),
+        ("(x - 2)**0.5", "failed"),
+        ("1e999*x", "larger than a float can hold"),
+        ("9**9**9", "failed"),
+    ],
+)
+def test_limits_and_non_real_results_are_one_line(text: str, message: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        evaluate(text, {"x": X}, "pile.toml [initial] u", shape=X.shape)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_sum_of_ninety_terms_is_allowed() -> None:
+    np.testing.assert_allclose(evaluate("+".join(["x"] * 90), {"x": X}, "here"), 90 * X)

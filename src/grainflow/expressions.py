@@ -7,6 +7,13 @@ the constants ``pi`` and ``e``, arithmetic, comparisons, ``and``/``or``/``not``,
 expressions, and the numpy-style functions listed in :data:`FUNCTIONS`. Attribute access,
 subscripts, keyword arguments, lambdas, comprehensions and every other construct are rejected
 before anything is evaluated, so a scenario file can never run Python code.
+
+Each function takes exactly its own arguments (:data:`ARITY`): NumPy's ufuncs would also take an
+output array as a further positional argument (``sqrt(x, x)`` writes into ``x``), so no call
+passes anything else through, and the variables an expression sees are read-only views. An
+expression is at most :data:`MAX_LENGTH` characters long and nested at most :data:`MAX_DEPTH`
+levels deep (a sum of many terms counts one level per term), so that neither the parser nor the
+evaluator can run out of stack; a result that is complex (``(-1)**0.5``) is refused.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from __future__ import annotations
 import ast
 import difflib
 import functools
+import math
 import operator
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -22,51 +30,82 @@ import numpy as np
 
 from grainflow.errors import ScenarioError
 
-__all__ = ["CONSTANTS", "FUNCTIONS", "evaluate", "names_in", "parse"]
-
+__all__ = ["ARITY", "CONSTANTS", "FUNCTIONS", "MAX_DEPTH", "MAX_LENGTH", "evaluate", "names_in",
+           "parse"]
 
 
 def _minimum(*args: Any) -> Any:
     """Elementwise minimum of any number of arguments."""
-    return functools.reduce(np.minimum, args)
+    return functools.reduce(lambda a, b: np.minimum(a, b), args)
 
 
 def _maximum(*args: Any) -> Any:
     """Elementwise maximum of any number of arguments."""
-    return functools.reduce(np.maximum, args)
+    return functools.reduce(lambda a, b: np.maximum(a, b), args)
 
+
+def _exactly(f: Callable[..., Any], count: int) -> Callable[..., Any]:
+    """``f`` called with exactly ``count`` positional arguments and nothing else.
+
+    NumPy's ufuncs also take output arrays (positionally or as ``out=``), ``where=`` and
+    ``dtype=``; the wrapper passes none of them through.
+    """
+    if count == 1:
+        def call(a: Any) -> Any:
+            return f(a)
+    elif count == 2:
+        def call(a: Any, b: Any) -> Any:  # type: ignore[misc]
+            return f(a, b)
+    else:
+        def call(a: Any, b: Any, c: Any) -> Any:  # type: ignore[misc]
+            return f(a, b, c)
+    call.__name__ = getattr(f, "__name__", "function")
+    call.__doc__ = f"``{call.__name__}`` of exactly {count} argument{'s' * (count > 1)}."
+    return call
+
+
+#: Number of arguments of each function: ``(fewest, most)``, ``None`` for any number.
+ARITY: dict[str, tuple[int, int | None]] = {
+    **dict.fromkeys(("abs", "exp", "log", "sqrt", "sin", "cos", "tan", "arctan", "tanh",
+                     "floor", "ceil", "sign"), (1, 1)),
+    **dict.fromkeys(("arctan2", "hypot", "heaviside"), (2, 2)),
+    **dict.fromkeys(("where", "clip"), (3, 3)),
+    **dict.fromkeys(("minimum", "maximum", "min", "max"), (1, None)),
+}
+
+_NUMPY: dict[str, Callable[..., Any]] = {
+    "abs": np.abs, "where": np.where, "clip": np.clip, "exp": np.exp, "log": np.log,
+    "sqrt": np.sqrt, "sin": np.sin, "cos": np.cos, "tan": np.tan, "arctan": np.arctan,
+    "arctan2": np.arctan2, "tanh": np.tanh, "hypot": np.hypot, "floor": np.floor,
+    "ceil": np.ceil, "sign": np.sign, "heaviside": np.heaviside,
+}
 
 FUNCTIONS: dict[str, Callable[..., Any]] = {
-    "abs": np.abs,
     "minimum": _minimum,
     "maximum": _maximum,
     "min": _minimum,
     "max": _maximum,
-    "where": np.where,
-    "clip": np.clip,
-    "exp": np.exp,
-    "log": np.log,
-    "sqrt": np.sqrt,
-    "sin": np.sin,
-    "cos": np.cos,
-    "tan": np.tan,
-    "arctan": np.arctan,
-    "arctan2": np.arctan2,
-    "tanh": np.tanh,
-    "hypot": np.hypot,
-    "floor": np.floor,
-    "ceil": np.ceil,
-    "sign": np.sign,
-    "heaviside": np.heaviside,
+    **{name: _exactly(f, ARITY[name][0]) for name, f in _NUMPY.items()},
 }
 CONSTANTS: dict[str, float] = {"pi": float(np.pi), "e": float(np.e)}
+
+class _ComplexResult(ValueError):
+    """A power gave a complex number."""
+
+
+def _power(a: Any, b: Any) -> Any:
+    out = operator.pow(a, b)
+    if isinstance(out, complex) or np.iscomplexobj(out):
+        raise _ComplexResult
+    return out
+
 
 _BINARY: dict[type, Callable[[Any, Any], Any]] = {
     ast.Add: operator.add,
     ast.Sub: operator.sub,
     ast.Mult: operator.mul,
     ast.Div: operator.truediv,
-    ast.Pow: operator.pow,
+    ast.Pow: _power,
     ast.Mod: operator.mod,
     ast.FloorDiv: operator.floordiv,
 }
@@ -83,7 +122,25 @@ _COMPARE: dict[type, Callable[[Any, Any], Any]] = {
     ast.Eq: operator.eq,
     ast.NotEq: operator.ne,
 }
-_MAX_LENGTH = 2000
+#: Longest expression, in characters.
+MAX_LENGTH = 2000
+#: Deepest nesting of an expression's syntax tree (``- - x`` is 3 levels, ``x + x + x`` 3).
+MAX_DEPTH = 100
+
+
+def _depth(tree: ast.AST) -> int:
+    """Depth of a syntax tree, found without recursion (the tree may be deep)."""
+    deepest = 0
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if depth > MAX_DEPTH:
+            break
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node)
+                     if not isinstance(child, ast.expr_context | ast.operator | ast.unaryop
+                                       | ast.cmpop | ast.boolop))
+    return deepest
 
 
 def _reject(what: str, where: str) -> ScenarioError:
@@ -107,12 +164,25 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
     ScenarioError
         On a syntax error, an unknown name or any construct outside the whitelist.
     """
-    if len(text) > _MAX_LENGTH:
-        raise ScenarioError(f"{where}: expression longer than {_MAX_LENGTH} characters")
+    if len(text) > MAX_LENGTH:
+        raise ScenarioError(
+            f"{where}: expression of {len(text)} characters, longer than the limit of "
+            f"{MAX_LENGTH}"
+        )
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ScenarioError(f"{where}: cannot parse expression {text!r} ({exc.msg})") from None
+    except (RecursionError, MemoryError):
+        raise ScenarioError(
+            f"{where}: expression nested too deeply to parse (the limit is {MAX_DEPTH} levels)"
+        ) from None
+    depth = _depth(tree)
+    if depth > MAX_DEPTH:
+        raise ScenarioError(
+            f"{where}: expression nested more than {MAX_DEPTH} levels deep, the limit (a sum "
+            "of many terms counts one level per term)"
+        )
     known = set(allowed) | set(CONSTANTS)
     for node in ast.walk(tree):
         if isinstance(node, ast.Expression | ast.Load):
@@ -120,6 +190,10 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, int | float):
                 raise _reject(f"the constant {node.value!r}", where)
+            if isinstance(node.value, float) and not math.isfinite(node.value):
+                number = ast.get_source_segment(text.strip(), node)
+                raise ScenarioError(f"{where}: the number {number} in {text!r} is larger than a "
+                                    "float can hold")
         elif isinstance(node, ast.Name):
             if node.id not in known and node.id not in FUNCTIONS:
                 hint = difflib.get_close_matches(node.id, sorted(known | set(FUNCTIONS)), n=1)
@@ -138,6 +212,15 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
                 )
             if node.keywords:
                 raise _reject("a keyword argument", where)
+            fewest, most = ARITY[node.func.id]
+            count = len(node.args)
+            if count < fewest or (most is not None and count > most):
+                wanted = (f"{fewest} or more" if most is None else
+                          f"{fewest}" if fewest == most else f"{fewest} to {most}")
+                raise ScenarioError(
+                    f"{where}: {node.func.id}() takes {wanted} argument"
+                    f"{'s' if (most or 2) > 1 else ''}, got {count} in {text!r}"
+                )
         elif isinstance(node, ast.BinOp):
             if type(node.op) not in _BINARY:
                 raise _reject(f"the operator {type(node.op).__name__}", where)
@@ -227,12 +310,30 @@ def evaluate(
         If the expression is not allowed or evaluation fails (a domain error, say).
     """
     tree = parse(text, tuple(variables), where)
+    env = {name: _read_only(value) for name, value in variables.items()}
     try:
         with np.errstate(all="raise", under="ignore"):  # underflow to 0 is harmless
-            value = _eval(tree, variables)
-        out = np.asarray(value, dtype=np.float64)
+            value = _eval(tree, env)
+        if np.iscomplexobj(value):
+            raise _ComplexResult
+        out = np.array(value, dtype=np.float64)  # a copy: never a view of a variable
         if shape is not None:
             out = np.broadcast_to(out, shape).copy()
-    except (FloatingPointError, ValueError, TypeError, ZeroDivisionError, OverflowError) as exc:
+    except _ComplexResult:
+        raise ScenarioError(
+            f"{where}: evaluating {text!r} gives a complex number (a negative number to a "
+            "fractional power?); only real values are allowed"
+        ) from None
+    except (FloatingPointError, ValueError, TypeError, ZeroDivisionError, OverflowError,
+            MemoryError) as exc:
         raise ScenarioError(f"{where}: evaluating {text!r} failed ({exc})") from None
     return out
+
+
+def _read_only(value: Any) -> Any:
+    """A read-only view of an array (nothing an expression calls can write into it)."""
+    if isinstance(value, np.ndarray):
+        view = value.view()
+        view.flags.writeable = False
+        return view
+    return value
