@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ScenarioError", "SimulationError"]
+__all__ = ["ScenarioError", "SimulationError", "one_line"]
 
 
 class ScenarioError(ValueError):
@@ -30,3 +30,10 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.partial = partial
         self.signal = signal
+
+
+def one_line(error: BaseException | str, limit: int = 240) -> str:
+    """An error of another library as one short line: whitespace runs become one space, and a
+    text longer than ``limit`` characters is cut with an ellipsis."""
+    text = " ".join(str(error).split()) or type(error).__name__
+    return text if len(text) <= limit else text[: limit - 3].rstrip() + "..."

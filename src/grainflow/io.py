@@ -116,7 +116,8 @@ class FrameRecorder:
         return ds
 
 
-def _engine() -> str:
+def netcdf_engine() -> str:
+    """The engine xarray reads and writes netCDF with: netCDF4, else h5netcdf."""
     try:
         import netCDF4  # noqa: F401
 
@@ -283,7 +284,7 @@ def write(ds: Any, path: str | Path) -> Path:
         _to_zarr_atomic(ds, path, _time_chunk(ds["u"].shape[1:]))
         return path
     with atomic_file(path) as tmp:
-        ds.to_netcdf(tmp, engine=_engine())
+        ds.to_netcdf(tmp, engine=netcdf_engine())
     return path
 
 
@@ -297,5 +298,5 @@ def open_result(path: str | Path) -> Any:
             raise ValueError(f"{path} is a folder but not a Zarr store")
         with xr.open_zarr(path) as ds:
             return ds.load()
-    with xr.open_dataset(path, engine=_engine()) as ds:
+    with xr.open_dataset(path, engine=netcdf_engine()) as ds:
         return ds.load()

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow import expressions
+from grainflow import expressions, inputs, limits
 from grainflow.errors import ScenarioError
 from grainflow.grids import ACTIVE, SINK, WALL, Grid, Grid1D, Grid2D
 from grainflow.models import MODELS, Params
@@ -82,6 +82,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 _TOP_LEVEL = {"title": "a one-line title", "description": "what the scenario shows"}
+#: Most saved frames of a run (from save_every or save_at).
+_MAX_FRAMES = 100_000
 
 
 def _suggest(name: str, options: list[str]) -> str:
@@ -134,7 +136,13 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
             isinstance(t, int | float) and not isinstance(t, bool) for t in value
         ):
             raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
-        return [float(t) for t in value]
+        if len(value) > _MAX_FRAMES + 1:
+            raise ScenarioError(f"{where} lists {len(value)} times; at most {_MAX_FRAMES + 1}")
+        times = [float(t) for t in value]
+        for k, t in enumerate(times):
+            if not math.isfinite(t):
+                raise ScenarioError(f"{where} must hold finite numbers, got {t} at position {k}")
+        return times
     raise AssertionError(key.kind)
 
 
@@ -205,6 +213,7 @@ class Source:
         else:
             self._fixed = _load_field(spec, grid, base_dir, where)
         _check_field(self._fixed, grid, where, "f")
+        _check_pour(self._fixed, grid, where)
         self._fixed.flags.writeable = False
 
     @property
@@ -226,7 +235,20 @@ class Source:
         assert self._text is not None
         values = _evaluate(self._text, self._grid, f"{self._where} at t={t:g}", {"t": t})
         _check_field(values, self._grid, f"{self._where} at t={t:g}", "f")
+        _check_pour(values, self._grid, f"{self._where} at t={t:g}")
         return values
+
+
+def _check_pour(values: np.ndarray, grid: Grid, where: str) -> None:
+    """The matter a source pours per unit time must be a finite number (its sum over the
+    table's nodes can overflow where every value is finite)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(np.sum(values)) * grid.cell_measure
+    if not math.isfinite(total):
+        raise ScenarioError(
+            f"{where}: f pours more matter per unit time than a float can hold "
+            f"(its integral over the table overflows; largest value {float(values.max()):.6g})"
+        )
 
 
 def _looks_like_path(spec: str) -> bool:
@@ -246,34 +268,9 @@ def _load_field(spec: Any, grid: Grid, base_dir: Path, where: str) -> np.ndarray
     path = Path(spec)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.exists():
-        raise ScenarioError(f"{where}: file {str(path)!r} not found")
     if path.suffix.lower() == ".npy":
-        try:
-            values = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(f"{where}: cannot read {str(path)!r} ({exc})") from None
-    else:
-        import xarray as xr
-
-        name = where.rsplit(" ", 1)[-1]
-        try:
-            with xr.open_dataset(path) as ds:
-                if name not in ds:
-                    raise ScenarioError(f"{where}: {str(path)!r} has no variable {name!r}")
-                da = ds[name]
-                if "time" in da.dims:
-                    da = da.isel(time=-1)
-                values = da.values
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(f"{where}: cannot read {str(path)!r} ({exc})") from None
-    values = np.asarray(values, dtype=np.float64)
-    if values.shape != grid.shape:
-        raise ScenarioError(
-            f"{where}: {str(path)!r} holds {values.size} values of shape {values.shape}, "
-            f"the grid needs {grid.shape} (n + 1 nodes)"
-        )
-    return values.copy()
+        return inputs.load_npy(path, where, grid.shape)
+    return inputs.load_nc_field(path, where, where.rsplit(" ", 1)[-1], grid.shape)
 
 
 def _check_field(values: np.ndarray, grid: Grid, where: str, name: str) -> None:
@@ -354,28 +351,10 @@ def _read_mask(spec: Any, grid: Grid2D, base_dir: Path, where: str) -> np.ndarra
     path = Path(text)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.exists():
-        raise ScenarioError(f"{where}: file {str(path)!r} not found")
-    try:
-        if path.suffix.lower() == ".npy":
-            values = np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
-        else:
-            import matplotlib.image as mpimg
-
-            image = np.asarray(mpimg.imread(path), dtype=np.float64)
-            gray = image[..., :3].mean(axis=-1) if image.ndim == 3 else image
-            gray = gray[::-1]  # the image's top row is the largest y
-            rows = np.rint(np.linspace(0, gray.shape[0] - 1, grid.shape[0])).astype(int)
-            cols = np.rint(np.linspace(0, gray.shape[1] - 1, grid.shape[1])).astype(int)
-            values = (gray[np.ix_(rows, cols)] >= 0.5).astype(np.float64)
-    except (OSError, ValueError, SyntaxError) as exc:
-        raise ScenarioError(f"{where}: cannot read {str(path)!r} ({exc})") from None
-    if values.shape != grid.shape:
-        raise ScenarioError(
-            f"{where}: {str(path)!r} has shape {values.shape}, the grid needs {grid.shape} "
-            "(ny + 1 rows, nx + 1 columns; a .png mask is resampled)"
-        )
-    return values != 0.0
+    if path.suffix.lower() == ".npy":
+        hint = "ny + 1 rows, nx + 1 columns; a .png mask is resampled"
+        return inputs.load_npy(path, where, grid.shape, hint) != 0.0
+    return inputs.load_png_mask(path, where, grid.shape)
 
 
 def _check_slopes(u: np.ndarray, grid: Grid, alpha: float, where: str) -> None:
@@ -394,12 +373,9 @@ def _check_slopes(u: np.ndarray, grid: Grid, alpha: float, where: str) -> None:
 
 def read_toml(path: Path, what: str) -> tuple[str, dict[str, Any]]:
     """The text and the parsed contents of a TOML file; one-line errors name the file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: {what} file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read {what} file ({exc})") from None
+    if not path.exists() and not path.is_symlink():
+        raise ScenarioError(f"{path}: {what} file not found")
+    text = inputs.read_text(path, str(path), what)
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -526,9 +502,11 @@ class Scenario:
                         f"{where} {key} is for 2-D tables: give length = [Lx, Ly] and n = [nx, ny]"
                     )
             try:
-                return Grid1D(length=g["length"], n=g["n"])
+                line = Grid1D(length=g["length"], n=g["n"])
             except ScenarioError as exc:
                 raise ScenarioError(f"{self.origin}: {exc}") from None
+            self._check_size(line.n + 1, f"n = {limits.count_text(line.n)}")
+            return line
         if not all(two):
             raise ScenarioError(
                 f"{where}: a 2-D table needs both length = [Lx, Ly] and n = [nx, ny], got "
@@ -540,6 +518,8 @@ class Scenario:
             plain = Grid2D(lx, ly, nx, ny)
         except ScenarioError as exc:
             raise ScenarioError(f"{self.origin}: {exc}") from None
+        self._check_size((nx + 1) * (ny + 1),
+                         f"n = [{limits.count_text(nx)}, {limits.count_text(ny)}]")
         table = None
         if g["table"] is not None:
             table = _read_mask(g["table"], plain, self.base_dir, f"{where} table")
@@ -553,6 +533,15 @@ class Scenario:
         if not grid.active.any():
             raise ScenarioError(f"{where}: no node is on the table (check table and walls)")
         return grid
+
+    def _check_size(self, nodes: int, given: str) -> None:
+        """Refuse a grid whose run cannot fit in memory, before anything is allocated; announce
+        a large one (:func:`grainflow.limits.notify`)."""
+        what = f"{self.origin} [grid] {given}"
+        limits.check_run(nodes, what)
+        if nodes >= limits.LARGE_NODES:
+            limits.notify(f"{what}: {nodes:.3g} nodes, {limits.size_text(8 * nodes)} per "
+                          "layer; setting up the initial data takes a while")
 
     @property
     def run(self) -> RunSpec:
@@ -571,8 +560,9 @@ class Scenario:
         else:
             every = r["save_every"] if r["save_every"] is not None else t_end / 10
             count = math.floor(t_end / every * (1 + 1e-12))
-            if count > 100_000:
-                raise ScenarioError(f"{where} save_every={every:g} gives {count} frames")
+            if count > _MAX_FRAMES:
+                raise ScenarioError(f"{where} save_every={every:g} gives {count} frames; at most "
+                                    f"{_MAX_FRAMES}")
             times = every * np.arange(count + 1)
             if t_end - times[-1] > 1e-12 * t_end:
                 times = np.append(times, t_end)
