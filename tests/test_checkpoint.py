@@ -129,7 +129,8 @@ def test_checkpoint_round_trip_is_exact(tmp_path: Path, rng: np.random.Generator
 def test_bad_checkpoint_is_one_clear_line(tmp_path: Path) -> None:
     bad = tmp_path / "c.npz"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(ScenarioError, match="cannot read checkpoint"):
+    with pytest.raises(ScenarioError, match=r"the checkpoint is corrupt \(it is not a \.npz "
+                       r"archive\); start again without --resume"):
         checkpoint.read(bad)
     with pytest.raises(ScenarioError, match="no checkpoint"):
         checkpoint.read(tmp_path / "missing.npz")

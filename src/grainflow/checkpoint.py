@@ -18,6 +18,7 @@ the previous checkpoint or the new one, never a half-written one.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tomllib
 from dataclasses import dataclass
@@ -26,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.errors import ScenarioError
+from grainflow.errors import ScenarioError, one_line
 from grainflow.io import atomic_file
 from grainflow.stepping import RunState
 
-__all__ = ["FORMAT", "Checkpoint", "compare_scenarios", "read", "write"]
+__all__ = ["FORMAT", "START_AGAIN", "Checkpoint", "compare_scenarios", "read", "write"]
 
 #: Version of the checkpoint layout; a checkpoint of another version is refused.
 FORMAT = 1
@@ -123,40 +124,93 @@ def _scalar(value: np.ndarray) -> Any:
     return value.item() if value.ndim == 0 else value
 
 
-def read(path: str | Path) -> Checkpoint:
-    """Read a checkpoint written by :func:`write`.
+#: The advice of every refusal of a checkpoint that cannot be resumed.
+START_AGAIN = "start again without --resume (--overwrite replaces the store)"
+
+
+def _corrupt(path: Path, what: str) -> ScenarioError:
+    return ScenarioError(f"{path}: the checkpoint is corrupt ({what}); {START_AGAIN}")
+
+
+def read(path: str | Path, max_bytes: int | None = None) -> Checkpoint:
+    """Read a checkpoint written by :func:`write`, and check that it can be resumed.
+
+    Parameters
+    ----------
+    path
+        The checkpoint file; it must be a regular file.
+    max_bytes
+        Its largest plausible size (the resume knows it from the grid); a larger file is
+        refused before it is read.
 
     Raises
     ------
     ScenarioError
-        If the file is missing, unreadable, of another format version or incomplete (one line
-        saying which).
+        If the file is missing, unreadable, of another format version, incomplete or corrupt
+        (an archive that does not open, a time, step or count that is not a finite number of
+        the right sign, layers that are not finite), in one line saying which and that the
+        run must start again without ``--resume``.
     """
+    from grainflow.inputs import open_regular
+
     path = Path(path)
     if not path.exists():
         raise ScenarioError(f"{path}: no checkpoint to resume from")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise ScenarioError(f"{path}: cannot read checkpoint ({exc})") from None
-    if "format" not in arrays or int(arrays["format"]) != FORMAT:
-        found = int(arrays["format"]) if "format" in arrays else "none"
+    with open_regular(path, str(path), max_bytes, "the checkpoint of this grid") as (fh, _n):
+        if fh.read(4) != b"PK\x03\x04":  # every .npz is a zip archive
+            raise _corrupt(path, "it is not a .npz archive")
+        fh.seek(0)
+        try:
+            with np.load(fh, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except Exception as exc:  # zipfile, zlib, NumPy: a damaged archive fails in many ways
+            raise _corrupt(path, f"cannot read it: {one_line(exc, 120)}") from None
+    if "format" not in arrays or arrays["format"].shape != () or int(arrays["format"]) != FORMAT:
+        found = arrays["format"] if "format" in arrays else "none"
         raise ScenarioError(
-            f"{path}: checkpoint format {found} is not the format {FORMAT} this grainflow reads"
+            f"{path}: checkpoint format {found} is not the format {FORMAT} this grainflow "
+            f"reads; {START_AGAIN}"
         )
     missing = [f"state.{n}" for n in _STATE_FIELDS if f"state.{n}" not in arrays]
     missing += [k for k in ("scenario", "model", "frames", "mass0", "wall_seconds")
                 if k not in arrays]
     if missing:
-        raise ScenarioError(f"{path}: checkpoint lacks {', '.join(missing)}")
+        raise _corrupt(path, f"it lacks {', '.join(missing)}")
+    try:
+        checkpoint = _build(arrays)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise _corrupt(path, one_line(exc, 160)) from None
+    problem = _problem(checkpoint)
+    if problem:
+        raise _corrupt(path, problem)
+    return checkpoint
+
+
+def _build(arrays: dict[str, np.ndarray]) -> Checkpoint:
     kwargs: dict[str, Any] = {}
     for name in _STATE_FIELDS:
         value = arrays[f"state.{name}"]
-        kwargs[name] = value.astype(np.float64) if value.ndim else _scalar(value)
-    state = RunState(**kwargs)
+        if name in ("u", "v"):
+            if value.ndim not in (1, 2) or value.dtype.kind != "f":
+                raise ValueError(f"state.{name} is not a layer (shape {value.shape}, "
+                                 f"dtype {value.dtype})")
+            kwargs[name] = value.astype(np.float64)
+        else:
+            if value.ndim != 0 or value.dtype.kind not in "iuf":
+                raise ValueError(f"state.{name} is not a number")
+            kwargs[name] = value.item()
+    for name in ("steps", "rejected", "next_save"):
+        if kwargs[name] != int(kwargs[name]):
+            raise ValueError(f"state.{name} = {kwargs[name]} is not a whole number")
+        kwargs[name] = int(kwargs[name])
+    for name in ("frames", "mass0", "wall_seconds"):
+        if arrays[name].ndim != 0:
+            raise ValueError(f"{name} is not a number")
+    for name in ("scenario", "model"):
+        if arrays[name].ndim != 0 or arrays[name].dtype.kind != "U":
+            raise ValueError(f"{name} is not a text")
     return Checkpoint(
-        state=state,
+        state=RunState(**kwargs),
         scenario=str(arrays["scenario"]),
         model=str(arrays["model"]),
         frames=int(arrays["frames"]),
@@ -164,6 +218,39 @@ def read(path: str | Path) -> Checkpoint:
         wall_seconds=float(arrays["wall_seconds"]),
         version=str(arrays.get("version", "")),
     )
+
+
+def _problem(ck: Checkpoint) -> str:
+    """What makes a checkpoint impossible to resume from, or ``""``."""
+    s = ck.state
+    if s.u.shape != s.v.shape:
+        return f"the layers have shapes {s.u.shape} and {s.v.shape}"
+    for name in ("t", "max_bound", "inflow", "outflow"):
+        value = getattr(s, name)
+        if not math.isfinite(value) or value < 0:
+            return f"{name} = {value} is not a finite number >= 0"
+    if math.isnan(s.dt) and s.steps == 0:
+        pass  # no step made yet
+    elif not (math.isfinite(s.dt) and s.dt > 0):
+        return f"the last step dt = {s.dt} is not a finite number > 0"
+    for name in ("steps", "rejected", "next_save"):
+        if getattr(s, name) < 0:
+            return f"{name} = {getattr(s, name)} is negative"
+    for name in ("u", "v"):
+        bad = ~np.isfinite(getattr(s, name))
+        if bad.any():
+            return f"{name} is not finite at node {int(np.flatnonzero(bad)[0])}"
+    if ck.frames < 0 or ck.frames != s.next_save:
+        return f"it knows of {ck.frames} frames but of {s.next_save} saved times"
+    if (ck.frames == 0) != math.isnan(ck.mass0) or math.isinf(ck.mass0):
+        return f"the first frame's mass {ck.mass0} does not match {ck.frames} frames"
+    if not (math.isfinite(ck.wall_seconds) and ck.wall_seconds >= 0):
+        return f"wall_seconds = {ck.wall_seconds} is not a finite number >= 0"
+    try:
+        tomllib.loads(ck.scenario)
+    except tomllib.TOMLDecodeError as exc:
+        return f"its scenario is not TOML: {one_line(exc, 80)}"
+    return ""
 
 
 def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

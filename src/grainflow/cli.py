@@ -42,17 +42,42 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 
 
 def _one_line_os_errors(command: _F) -> _F:
-    """Turn a file that cannot be written (or read) into one line and exit status 1."""
+    """Turn a file that cannot be written (or read), or memory that runs out, into one line
+    and exit status 1."""
 
     @functools.wraps(command)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from grainflow.errors import one_line
+
         try:
             return command(*args, **kwargs)
         except OSError as exc:
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-            _fail(f"cannot write {where}{exc.strerror or exc}", code=1)
+            _fail(f"cannot write {where}{exc.strerror or one_line(exc)}", code=1)
+        except MemoryError:
+            _fail("out of memory", code=1)
 
     return wrapper  # type: ignore[return-value]
+
+
+#: ``--overwrite`` for every command that writes results.
+overwrite_option = click.option(
+    "--overwrite", is_flag=True,
+    help="Replace results that exist already (a .nc only by a complete one, a .zarr store once "
+         "the new run has its first frame).",
+)
+
+
+def _refuse_existing(paths: list[Path], overwrite: bool, resume: bool = False) -> None:
+    """Refuse, before anything runs, results that exist and may not be replaced."""
+    from grainflow.errors import ScenarioError
+    from grainflow.outputs import refuse_existing
+
+    try:
+        for path in paths:
+            refuse_existing(path, resume=resume, overwrite=overwrite)
+    except ScenarioError as exc:
+        _fail(str(exc).replace(" (overwrite=True in Python)", ""))
 
 
 def _check_folder(folder: Path, what: str) -> None:
@@ -187,8 +212,9 @@ threads_option = click.option(
 
 
 def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
-                  resume: bool = False) -> Any:
-    """Run a scenario with progress output; write the result (also a partial one) to ``out``.
+                  resume: bool = False, overwrite: bool = False) -> Any:
+    """Run a scenario with progress output; write the result to ``out`` (the frames of a run
+    that fails to ``NAME.partial.nc`` beside a ``.nc``).
 
     A ``.zarr`` ``out`` is written frame by frame, with checkpoints; ``resume`` continues it.
     """
@@ -205,15 +231,16 @@ def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
     progress = _Progress(scenario.run.t_end, quiet, label)
     try:
         ds = simulate(scenario, on_frame=progress.frame, on_progress=progress.step, out=out,
-                      resume=resume)
+                      resume=resume, overwrite=overwrite)
     except ScenarioError as exc:
         progress.close()
-        _fail(str(exc))
+        _fail(str(exc).replace(" (overwrite=True in Python)", ""))
     except SimulationError as exc:
         progress.close()
         kept = ""
-        if out is not None and exc.partial is not None and exc.partial.sizes.get("time", 0):
-            kept = f"; {exc.partial.sizes['time']} saved frames kept in {out}"
+        if exc.written is not None and exc.partial is not None \
+                and exc.partial.sizes.get("time", 0):
+            kept = f"; {exc.partial.sizes['time']} saved frames kept in {exc.written}"
         _fail(f"{label}: {exc}{kept}", code=_exit_code(exc))
     progress.close()
     return ds
@@ -297,8 +324,19 @@ def study_options(command: Any) -> Any:
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="grainflow")
-def main() -> None:
+@click.pass_context
+def main(ctx: click.Context) -> None:
     """Simulate how granular piles form: a standing layer u grows from a rolling layer v."""
+    from grainflow import limits
+
+    seen: set[str] = set()
+
+    def say(message: str) -> None:  # notices of large grids, long runs, resumes: once each
+        if message not in seen:
+            seen.add(message)
+            click.echo(message, err=True)
+
+    ctx.with_resource(limits.listen(say))
 
 
 @main.command()
@@ -315,17 +353,18 @@ def main() -> None:
 @click.option("--animate", type=click.Path(path_type=Path),
               help="Also write an animation of every saved frame (.gif, or .mp4 with ffmpeg).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+@overwrite_option
 @threads_option
 @_one_line_os_errors
 def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: tuple[str, ...],
-        plot: Path | None, animate: Path | None, quiet: bool) -> None:
+        plot: Path | None, animate: Path | None, quiet: bool, overwrite: bool) -> None:
     """Run SCENARIO (a .toml file or an example's name) and print a summary.
 
     With --out DIR.zarr, every saved frame is appended as it is made (readable while the run
     goes on) and the run's state is checkpointed every [run] checkpoint_every seconds and at
     Ctrl-C; run the same command with --resume to continue it. --resume on a store with no
     checkpoint says so on stderr and starts a new run (or, if the store holds a finished run,
-    keeps it).
+    keeps it). An existing result is replaced only with --overwrite.
     """
     overrides = _parse_set(sets)
     if model:
@@ -336,10 +375,9 @@ def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: 
     _check_output(out, "--out", RESULT_SUFFIXES, "results")
     _check_output(plot, "--plot", FIGURE_SUFFIXES, "figures")
     _check_animation_path(animate)
-    if resume:
-        assert out is not None
-        _say_what_resume_does(out)
-    ds = run_and_write(sc, out, quiet, sc.model, resume=resume)
+    if out is not None:
+        _refuse_existing([out], overwrite, resume)
+    ds = run_and_write(sc, out, quiet, sc.model, resume=resume, overwrite=overwrite)
     if plot is not None:
         write_figure([ds], plot, title=sc.name)
     if animate is not None:
@@ -348,26 +386,6 @@ def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: 
     for path in (plot, animate):
         if path is not None:
             click.echo(f"  wrote {path}")
-
-
-def _say_what_resume_does(out: Path) -> None:
-    """One line on stderr when --resume finds no checkpoint to continue from."""
-    from grainflow.simulation import checkpoint_path
-
-    if checkpoint_path(out).exists():
-        return
-    status = ""
-    if out.exists():
-        from grainflow.io import open_result
-
-        try:
-            status = str(open_result(out).attrs.get("status", ""))
-        except (OSError, ValueError, KeyError):
-            status = ""
-    if status in ("completed", "static", "max_steps"):
-        click.echo(f"{out} holds a finished run ({status}): nothing to resume", err=True)
-    else:
-        click.echo(f"no checkpoint in {out}: starting a new run", err=True)
 
 
 @main.command()
@@ -402,9 +420,11 @@ def models() -> None:
 @click.option("--out", "-o", type=click.Path(path_type=Path), default=Path("."),
               show_default=True, help="Output folder.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+@overwrite_option
 @threads_option
 @_one_line_os_errors
-def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet: bool) -> None:
+def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet: bool,
+            overwrite: bool) -> None:
     """Run the shipped example NAME with its own defaults (or --list them)."""
     from grainflow.examples import list_examples
 
@@ -423,6 +443,7 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
     # every model's scenario is valid before anything runs or is written
     scenarios = {m: load_scenario(name, {"model.name": m}) for m in names}
     _check_folder(out, f"--out {out}")
+    _refuse_existing([out / f"{name}-{m}.nc" for m in names], overwrite)
     from grainflow.plotting import animation_formats, plot_paper_figure
     from grainflow.plotting2d import is_2d
 
@@ -431,7 +452,7 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
     for m in names:
         scm = scenarios[m]
         path = out / f"{name}-{m}.nc"
-        ds = run_and_write(scm, path, quiet, m)
+        ds = run_and_write(scm, path, quiet, m, overwrite=overwrite)
         print_summary(ds, path)
         results.append(ds)
         # per model: the paper's layout (1-D) and an animation of the whole run
@@ -482,17 +503,20 @@ def plot(result: Path, out: Path | None, animate: Path | None) -> None:
 @click.option("--out", "-o", type=click.Path(path_type=Path), default=Path("grainflow-demo"),
               show_default=True, help="Output folder.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+@overwrite_option
 @_one_line_os_errors
-def demo(out: Path, quiet: bool) -> None:
+def demo(out: Path, quiet: bool, overwrite: bool) -> None:
     """Run the demonstration: a pile growing under a conveyor, with both discrete models."""
     from grainflow.plotting import plot_profiles
 
     _check_folder(out, f"--out {out}")
+    names = ("discrete-conservative", "discrete")
+    _refuse_existing([out / f"conveyor-{m}.nc" for m in names], overwrite)
     results = []
-    for m in ("discrete-conservative", "discrete"):
+    for m in names:
         sc = load_scenario("conveyor", {"model.name": m})
         path = out / f"conveyor-{m}.nc"
-        ds = run_and_write(sc, path, quiet, m)
+        ds = run_and_write(sc, path, quiet, m, overwrite=overwrite)
         print_summary(ds, path)
         results.append(ds)
     fig = out / "conveyor.png"
@@ -510,9 +534,11 @@ def demo(out: Path, quiet: bool) -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario key for every model, e.g. --set grid.n=100.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+@overwrite_option
 @threads_option
 @_one_line_os_errors
-def compare(scenario: str, models_: str, out: Path, sets: tuple[str, ...], quiet: bool) -> None:
+def compare(scenario: str, models_: str, out: Path, sets: tuple[str, ...], quiet: bool,
+            overwrite: bool) -> None:
     """Run several models on SCENARIO (a .toml file or an example's name) and compare them."""
     from grainflow.compare import (
         check_runnable,
@@ -536,10 +562,11 @@ def compare(scenario: str, models_: str, out: Path, sets: tuple[str, ...], quiet
     except ScenarioError as exc:
         _fail(str(exc))
     _check_folder(out, f"--out {out}")
+    _refuse_existing([_result_path(out, base.name, m) for m in scenarios], overwrite)
     results = {}
     for m, sc in scenarios.items():
         path = _result_path(out, base.name, m)
-        ds = run_and_write(sc, path, quiet, m)
+        ds = run_and_write(sc, path, quiet, m, overwrite=overwrite)
         print_summary(ds, path)
         results[m] = ds
     for line in comparison_rows(results):
@@ -569,7 +596,7 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
     base = "pile.toml" and a [vary] table such as "model.beta" = [0.5, 1, 2]. Runs whose
     result already exists in --out are not run again, so an interrupted sweep resumes.
     """
-    from grainflow.errors import ScenarioError
+    from grainflow.errors import ScenarioError, SimulationError
     from grainflow.sweeps import Sweep, run_sweep
 
     if scheduler is not None and workers is not None:
@@ -594,6 +621,9 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
         index = run_sweep(spec, out, scheduler=scheduler, workers=workers, on_result=report)
     except ScenarioError as exc:
         _fail(str(exc))
+    except SimulationError as exc:
+        _fail(f"{exc}; finished runs are kept in {out} (run again to resume)",
+              _exit_code(exc))
     except KeyboardInterrupt:
         _fail(f"sweep interrupted; finished runs are kept in {out} (run again to resume)",
               128 + signal.SIGINT)

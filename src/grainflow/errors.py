@@ -24,12 +24,17 @@ class SimulationError(RuntimeError):
     signal
         The number of the signal that interrupted the run (``SIGINT`` for Ctrl-C), or ``None``
         when the run failed on its own. The command line exits with ``128 + signal``.
+    written
+        The file or store that holds those frames (``NAME.partial.nc`` beside a netCDF
+        result, the Zarr store itself), or ``None`` if none was written.
     """
 
-    def __init__(self, message: str, partial: Any = None, signal: int | None = None) -> None:
+    def __init__(self, message: str, partial: Any = None, signal: int | None = None,
+                 written: Any = None) -> None:
         super().__init__(message)
         self.partial = partial
         self.signal = signal
+        self.written = written
 
 
 def one_line(error: BaseException | str, limit: int = 240) -> str:

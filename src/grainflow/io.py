@@ -12,21 +12,34 @@ is killed keeps every frame it appended.
 
 from __future__ import annotations
 
+import errno
 import math
 import os
+import re
 import shutil
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from grainflow.errors import one_line
 from grainflow.fields import FIELDS
 
-__all__ = ["FrameRecorder", "ZarrWriter", "atomic_file", "is_zarr", "open_result", "write"]
+__all__ = [
+    "FrameRecorder",
+    "ZarrWriter",
+    "atomic_file",
+    "is_zarr",
+    "netcdf_engine",
+    "open_result",
+    "partial_path",
+    "remove_litter",
+    "write",
+]
 
 
 def _umask() -> int:
@@ -149,29 +162,70 @@ def _time_chunk(shape: tuple[int, ...]) -> int:
     return max(1, min(256, (1 << 18) // (8 * nodes)))
 
 
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two directories in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``); ``False``
+    where the system or the file system cannot."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    done = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    return bool(done == 0)
+
+
+def _temp_name(path: Path) -> Path:
+    """A free name beside ``path`` that :func:`remove_litter` knows as temporary."""
+    return path.with_name(f".{path.name}.{os.urandom(6).hex()}.tmp")
+
+
 def _replace_dir(tmp: Path, path: Path) -> None:
+    """Move the store ``tmp`` onto ``path``, replacing an older store there.
+
+    Where it can, the two are swapped in one atomic step, so a reader (or a run killed meanwhile)
+    finds the old store or the new one at ``path``, never neither.
+    """
     if path.exists():
         if not _is_store(path):
             raise FileExistsError(f"{path} exists and is not a Zarr store; not replacing it")
-        shutil.rmtree(path)
+        if _exchange(tmp, path):
+            shutil.rmtree(tmp)  # now the old store
+            return
+        old = _temp_name(path)
+        os.replace(path, old)
+        os.replace(tmp, path)
+        shutil.rmtree(old)
+        return
     os.replace(tmp, path)
+
+
+def _new_store_dir(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes folders private; results are not
+    return tmp
+
+
+def _to_zarr_dir(ds: Any, folder: Path, chunk: int) -> None:
+    encoding = {
+        str(name): {"chunks": (chunk, *ds[name].shape[1:])}
+        for name in ds.variables
+        if ds[name].dims[:1] == ("time",)
+    }
+    with _quiet_zarr():
+        ds.to_zarr(folder, mode="w", encoding=encoding, consolidated=True)
 
 
 def _to_zarr_atomic(ds: Any, path: Path, chunk: int) -> None:
     """Write ``ds`` as a new Zarr store at ``path`` (built beside it, then moved in place)."""
     if path.exists() and not _is_store(path):
         raise FileExistsError(f"{path} exists and is not a Zarr store; not replacing it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
-    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes folders private; results are not
-    encoding = {
-        str(name): {"chunks": (chunk, *ds[name].shape[1:])}
-        for name in ds.variables
-        if ds[name].dims[:1] == ("time",)
-    }
+    tmp = _new_store_dir(path)
     try:
-        with _quiet_zarr():
-            ds.to_zarr(tmp, mode="w", encoding=encoding, consolidated=True)
+        _to_zarr_dir(ds, tmp, chunk)
         _replace_dir(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -188,6 +242,10 @@ class ZarrWriter:
     frames only. A frame costs some tens of milliseconds of file work (about 50 ms for a
     201-node layer here, most of it zarr's metadata), so save frames no more often than needed.
 
+    A new store is built beside ``path`` (a hidden ``.NAME.zarr.*.tmp`` folder) and moved onto
+    ``path`` with its first frame, so an older store there is kept until the new run has a
+    frame to show (:attr:`placed` tells whether it happened).
+
     Parameters
     ----------
     path
@@ -197,29 +255,36 @@ class ZarrWriter:
     attrs
         Attributes of the run; with ``frames=None`` a new store is created with them.
     frames
-        ``None`` to create a new store (replacing an older grainflow store at ``path``); an
-        integer to continue an existing store, cut back to its first ``frames`` frames (the
-        frames a checkpoint knows of).
+        ``None`` to create a new store (replacing an older grainflow store at ``path`` with
+        its first frame); an integer to continue an existing store, cut back to its first
+        ``frames`` frames (the frames a checkpoint knows of).
+    before_placing
+        Called just before a new store replaces ``path`` (to remove what belonged to the old
+        one, such as its checkpoint).
     """
 
     def __init__(self, path: str | Path, grid: Any, attrs: dict[str, Any],
-                 frames: int | None = None) -> None:
-        import zarr
-
+                 frames: int | None = None,
+                 before_placing: Callable[[], None] | None = None) -> None:
         self.path = Path(path)
         self.grid = grid
+        self._frames = 0
+        self._before_placing = before_placing
+        self._building: Path | None = None
         if frames is None:
-            _to_zarr_atomic(FrameRecorder(grid).dataset(attrs), self.path, _time_chunk(grid.shape))
+            if self.path.exists() and not _is_store(self.path):
+                raise FileExistsError(f"{self.path} exists and is not a Zarr store; not "
+                                      "replacing it")
+            self._building = _new_store_dir(self.path)
+            try:
+                _to_zarr_dir(FrameRecorder(grid).dataset(attrs), self._building,
+                             _time_chunk(grid.shape))
+            except BaseException:
+                self.discard()
+                raise
         elif not _is_store(self.path):
             raise FileNotFoundError(f"{self.path}: no Zarr store to continue")
-        self._group = zarr.open_group(str(self.path), mode="r+", use_consolidated=False)
-        self._scalars = tuple(FrameRecorder(grid).scalars)  # those of this grid's dimension
-        names = ("u", "v", *self._scalars, "time")
-        missing = [k for k in names if k not in self._group]
-        if missing:
-            raise ValueError(f"{self.path}: not a grainflow result (no {', '.join(missing)})")
-        self._arrays: dict[str, Any] = {k: self._group[k] for k in names}
-        self._frames = int(self._arrays["time"].shape[0])
+        self._open(self._building or self.path)
         self.last_time = math.nan
         if frames is not None:
             if frames > self._frames:
@@ -233,6 +298,40 @@ class ZarrWriter:
                 self.last_time = float(self._arrays["time"][frames - 1])
             self._consolidate()
             self.update_attrs(attrs)
+
+    def _open(self, where: Path) -> None:
+        import zarr
+
+        self._group = zarr.open_group(str(where), mode="r+", use_consolidated=False)
+        self._scalars = tuple(FrameRecorder(self.grid).scalars)  # this grid's dimension's
+        names = ("u", "v", *self._scalars, "time")
+        missing = [k for k in names if k not in self._group]
+        if missing:
+            raise ValueError(f"{self.path}: not a grainflow result (no {', '.join(missing)})")
+        self._arrays: dict[str, Any] = {k: self._group[k] for k in names}
+        self._frames = int(self._arrays["time"].shape[0])
+
+    @property
+    def placed(self) -> bool:
+        """Whether the store is at :attr:`path` (a new one is, once it has its first frame)."""
+        return self._building is None
+
+    @property
+    def _where(self) -> Path:
+        return self._building or self.path
+
+    def discard(self) -> None:
+        """Remove a new store that never got a frame (``path`` is left as it was)."""
+        if self._building is not None:
+            shutil.rmtree(self._building, ignore_errors=True)
+
+    def _place(self) -> None:
+        assert self._building is not None
+        if self._before_placing is not None:
+            self._before_placing()
+        _replace_dir(self._building, self.path)
+        self._building = None
+        self._open(self.path)
 
     def __len__(self) -> int:
         return self._frames
@@ -252,6 +351,8 @@ class ZarrWriter:
         self._frames += 1
         self.last_time = float(t)
         self._consolidate()
+        if self._building is not None:
+            self._place()
 
     def update_attrs(self, attrs: dict[str, Any]) -> None:
         """Replace the run's attributes (status, step counts, wall time ...).
@@ -263,14 +364,14 @@ class ZarrWriter:
         import zarr
 
         with _quiet_zarr():
-            group = zarr.open_group(str(self.path), mode="r+", use_consolidated=True)
+            group = zarr.open_group(str(self._where), mode="r+", use_consolidated=True)
             group.attrs.update(attrs)
 
     def _consolidate(self) -> None:
         import zarr
 
         with _quiet_zarr():
-            zarr.consolidate_metadata(str(self.path))
+            zarr.consolidate_metadata(str(self._where))
 
 
 def write(ds: Any, path: str | Path) -> Path:
@@ -283,9 +384,52 @@ def write(ds: Any, path: str | Path) -> Path:
     if is_zarr(path):
         _to_zarr_atomic(ds, path, _time_chunk(ds["u"].shape[1:]))
         return path
-    with atomic_file(path) as tmp:
-        ds.to_netcdf(tmp, engine=netcdf_engine())
+    try:
+        with atomic_file(path) as tmp:
+            ds.to_netcdf(tmp, engine=netcdf_engine())
+    except OSError as exc:
+        raise OSError(exc.errno or errno.EIO, exc.strerror or one_line(exc), str(path)) from None
+    except (RuntimeError, ValueError) as exc:  # the netCDF and HDF5 libraries' write errors
+        raise OSError(errno.EIO, f"{one_line(exc, 120)}; is the disk full?", str(path)) from None
     return path
+
+
+def partial_path(path: str | Path) -> Path:
+    """Where a netCDF run that failed or was interrupted keeps its frames: ``NAME.partial.nc``
+    beside ``NAME.nc`` (which only ever holds a complete run)."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.partial{path.suffix}")
+
+
+#: Names of the temporary files grainflow and zarr make: ``.NAME.<random>.tmp`` beside an
+#: output (results, checkpoints, stores being built) and ``<chunk>.<uuid>.partial`` in a store.
+_TEMP_INSIDE = re.compile(r".+\.[0-9a-f]{32}\.partial")
+
+
+def remove_litter(path: str | Path) -> list[Path]:
+    """Remove the temporary files a killed run writing ``path`` left; return them.
+
+    Only call it while holding the output's lock (:func:`grainflow.locks.hold`): another
+    run's temporary files would look the same.
+    """
+    path = Path(path)
+    found: list[Path] = []
+    folder = path.parent
+    if folder.is_dir():
+        names = (path.name, partial_path(path).name)
+        for entry in folder.iterdir():
+            if entry.name.endswith(".tmp") and any(
+                entry.name.startswith(f".{name}.") for name in names
+            ):
+                found.append(entry)
+    if path.is_dir() and _is_store(path):
+        found.extend(p for p in path.rglob("*.partial") if _TEMP_INSIDE.fullmatch(p.name))
+    for entry in found:
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+    return found
 
 
 def open_result(path: str | Path) -> Any:

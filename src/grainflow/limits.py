@@ -158,9 +158,9 @@ def available() -> Memory:
             if left < best.free:
                 best = Memory(left, f"this process may allocate {size_text(left)} more "
                                     f"({name} {soft // 1024})")
-    left = _cgroup_left()
-    if left is not None and left < best.free:
-        best = Memory(left, f"the container's memory limit leaves {size_text(left)}")
+    group = _cgroup_left()
+    if group is not None and group < best.free:
+        best = Memory(group, f"the container's memory limit leaves {size_text(group)}")
     return best
 
 

@@ -505,7 +505,7 @@ class Scenario:
                 line = Grid1D(length=g["length"], n=g["n"])
             except ScenarioError as exc:
                 raise ScenarioError(f"{self.origin}: {exc}") from None
-            self._check_size(line.n + 1, f"n = {limits.count_text(line.n)}")
+            self._check_size(line.n + 1)
             return line
         if not all(two):
             raise ScenarioError(
@@ -518,8 +518,7 @@ class Scenario:
             plain = Grid2D(lx, ly, nx, ny)
         except ScenarioError as exc:
             raise ScenarioError(f"{self.origin}: {exc}") from None
-        self._check_size((nx + 1) * (ny + 1),
-                         f"n = [{limits.count_text(nx)}, {limits.count_text(ny)}]")
+        self._check_size((nx + 1) * (ny + 1))
         table = None
         if g["table"] is not None:
             table = _read_mask(g["table"], plain, self.base_dir, f"{where} table")
@@ -534,10 +533,18 @@ class Scenario:
             raise ScenarioError(f"{where}: no node is on the table (check table and walls)")
         return grid
 
-    def _check_size(self, nodes: int, given: str) -> None:
+    @property
+    def grid_label(self) -> str:
+        """Where the grid's size is given, for messages: ``"pile.toml [grid] n = 10**8"``."""
+        n = self.data["grid"]["n"]
+        given = (f"[{', '.join(limits.count_text(k) for k in n)}]" if isinstance(n, list)
+                 else limits.count_text(n))
+        return f"{self.origin} [grid] n = {given}"
+
+    def _check_size(self, nodes: int) -> None:
         """Refuse a grid whose run cannot fit in memory, before anything is allocated; announce
         a large one (:func:`grainflow.limits.notify`)."""
-        what = f"{self.origin} [grid] {given}"
+        what = self.grid_label
         limits.check_run(nodes, what)
         if nodes >= limits.LARGE_NODES:
             limits.notify(f"{what}: {nodes:.3g} nodes, {limits.size_text(8 * nodes)} per "

@@ -1,10 +1,14 @@
 """The Python API: run a scenario and get an :class:`xarray.Dataset`.
 
 ``simulate`` is the one entry point the command line, the examples, the sweeps and the studies
-share. With ``out`` it also writes the result: a ``.nc`` file once the run ends (atomically,
-also the frames of a run that fails), a ``.zarr`` store frame by frame as the run goes, with a
-checkpoint of the full stepper state every ``[run] checkpoint_every`` seconds of wall time and
-when the run is interrupted (Ctrl-C, SIGTERM), so that ``resume=True`` continues it.
+share. With ``out`` it also writes the result: a ``.nc`` file once the run ends (atomically;
+the frames of a run that fails or is interrupted go to ``NAME.partial.nc`` beside it, so that
+``NAME.nc`` only ever holds a complete run), a ``.zarr`` store frame by frame as the run goes,
+with a checkpoint of the full stepper state every ``[run] checkpoint_every`` seconds of wall
+time and when the run is interrupted (Ctrl-C, SIGTERM), so that ``resume=True`` continues it.
+An existing result is replaced only with ``overwrite=True``, one run writes an output at a time
+(:mod:`grainflow.outputs`), and no frame holding a NaN or an infinity is ever written: the run
+stops before it, naming the variable, the node and the value.
 """
 
 from __future__ import annotations
@@ -20,17 +24,26 @@ from typing import Any
 
 import numpy as np
 
-from grainflow import checkpoint, diagnostics
-from grainflow.errors import ScenarioError, SimulationError
-from grainflow.io import FrameRecorder, ZarrWriter, is_zarr, write
+from grainflow import checkpoint, diagnostics, limits, outputs
+from grainflow.errors import ScenarioError, SimulationError, one_line
+from grainflow.io import FrameRecorder, ZarrWriter, is_zarr, partial_path, write
 from grainflow.models import MODELS
+from grainflow.outputs import checkpoint_path
 from grainflow.scenario import Scenario
 from grainflow.stepping import Control, Outcome, RunState, StepFailure, evolve
 
 __all__ = ["checkpoint_path", "prepare", "simulate"]
 
 #: Statuses of a run that has ended (a store with one of them has nothing to resume).
-_FINISHED = ("completed", "static", "max_steps")
+_FINISHED = outputs.FINISHED
+
+#: A rough cost of one step, for the estimate said before a long run: a fixed part and a part
+#: per node. Measured on 2 cores (1-D, 100 and 10^6 nodes, 200 steps of each model with a
+#: source): 8-59 microseconds a step on 101 nodes, 9-34 nanoseconds a node on 10^6.
+_STEP_SECONDS = 50e-6
+_NODE_SECONDS = 20e-9
+#: A run estimated to take longer than this (seconds) is announced.
+_LONG_RUN = 60.0
 
 
 def prepare(scenario: Scenario, model: str | None = None) -> tuple[Any, RunState, Control]:
@@ -110,44 +123,6 @@ class _StopRequest:
                 signal.signal(s, handler)
 
 
-def checkpoint_path(store: str | Path) -> Path:
-    """The checkpoint file of a run written to the Zarr store ``store``: ``store.checkpoint.npz``.
-
-    It sits beside the store (a Zarr reader lists every entry inside one) and exists only while
-    the run is unfinished: it is removed when the run ends or fails.
-    """
-    store = Path(store)
-    return store.with_name(store.name + ".checkpoint.npz")
-
-
-def _resume_point(path: Path, scenario: Scenario) -> checkpoint.Checkpoint | None:
-    """The checkpoint to continue from, or ``None`` to start from the beginning."""
-    ckpt_path = checkpoint_path(path)
-    if not ckpt_path.exists():
-        return None
-    ckpt = checkpoint.read(ckpt_path)
-    changed = checkpoint.compare_scenarios(ckpt.scenario, scenario.to_toml())
-    if changed:
-        raise ScenarioError(
-            f"{path}: cannot resume, the checkpoint is of another run "
-            f"(differs in {', '.join(changed[:5])}{' ...' if len(changed) > 5 else ''})"
-        )
-    if ckpt.state.u.shape != scenario.grid.shape:
-        raise ScenarioError(f"{path}: checkpoint layers have shape {ckpt.state.u.shape}, "
-                            f"the grid needs {scenario.grid.shape}")
-    return ckpt
-
-
-def _stored_status(path: Path) -> str | None:
-    import zarr
-
-    try:
-        group = zarr.open_group(str(path), mode="r", use_consolidated=False)
-        return str(group.attrs.get("status", ""))
-    except Exception:  # not a readable store: treat as absent
-        return None
-
-
 def simulate(
     scenario: Scenario | str,
     model: str | None = None,
@@ -157,6 +132,7 @@ def simulate(
     out: str | Path | None = None,
     resume: bool = False,
     checkpoint_every: float | None = None,
+    overwrite: bool = False,
 ) -> Any:
     """Run a scenario to its end time (or its static state).
 
@@ -172,17 +148,22 @@ def simulate(
         Called with the run state every few steps.
     out
         Where to write the result: ``None`` (keep it in memory only), a ``.nc`` path (written
-        atomically when the run ends, or with the saved frames when it fails or is
-        interrupted) or a ``.zarr`` path (each frame appended as it is saved, checkpoints of
-        the run beside it, see :func:`checkpoint_path`).
+        atomically when the run ends; the frames of a run that fails or is interrupted go to
+        ``NAME.partial.nc`` beside it) or a ``.zarr`` path (each frame appended as it is saved,
+        checkpoints of the run beside it, see :func:`checkpoint_path`). While the run goes,
+        ``out`` is locked (``NAME.lock`` beside it): a second run writing it is refused.
     resume
         With a ``.zarr`` ``out``: continue from the store's checkpoint. The checkpoint must be
         of the same scenario (only ``run.checkpoint_every``, ``title`` and ``description`` may
         differ). Without a checkpoint the run starts from the beginning, unless the store
-        holds a finished run, which is then returned as it is.
+        holds a finished run, which is then returned as it is (a store that holds an
+        unfinished run and no checkpoint is replaced only with ``overwrite``).
     checkpoint_every
         Wall-clock seconds between checkpoints (default: the scenario's
         ``[run] checkpoint_every``, 60).
+    overwrite
+        Replace a result that ``out`` already holds. A netCDF result is replaced only by a
+        complete one; a Zarr store only once the new run has made its first frame.
 
     Returns
     -------
@@ -194,12 +175,13 @@ def simulate(
     Raises
     ------
     ScenarioError
-        If the scenario is invalid, ``out`` cannot hold the result, or a checkpoint does not
-        belong to this scenario.
+        If the scenario is invalid, its run cannot fit in memory, ``out`` holds a result and
+        ``overwrite`` is false, another run writes ``out``, or a checkpoint is corrupt or does
+        not belong to this scenario.
     SimulationError
         If the run cannot continue or is interrupted; ``err.partial`` holds every frame saved
-        before it (for a ``.zarr`` output, read from the store, which also keeps a checkpoint
-        of an interrupted run).
+        before it and ``err.written`` where they were written (for a ``.zarr`` output the
+        store, which also keeps a checkpoint of an interrupted run).
 
     Notes
     -----
@@ -218,141 +200,260 @@ def simulate(
     zarr_out = path is not None and is_zarr(path)
     if resume and not zarr_out:
         raise ScenarioError(f"resume needs a .zarr output, got {str(path) if path else 'none'}")
-    if path is not None and zarr_out and path.exists() and not (
-        (path / "zarr.json").exists() or (path / ".zgroup").exists()
-    ):
-        raise ScenarioError(f"{path} exists and is not a Zarr store; not replacing it")
     every = float(checkpoint_every if checkpoint_every is not None
                   else scenario.run.checkpoint_every)
     if not every > 0:
         raise ScenarioError(f"checkpoint_every must be > 0, got {every:g}")
-
-    instance, state, control = prepare(scenario)
-    grid = scenario.grid
-    source = scenario.source()
-    toml_text = scenario.to_toml()
-    mass0: list[float] = []
-    wall0 = 0.0
-    resumed = 0
-    ckpt: checkpoint.Checkpoint | None = None
-    if zarr_out:
-        assert path is not None
+    if not zarr_out:  # the frames stay in memory until the end
+        limits.check_run(math.prod(scenario.grid.shape), scenario.grid_label,
+                         frames_in_memory=len(scenario.run.save_times))
+    run = _Run(scenario, path, every, on_frame, on_progress)
+    if path is None:
+        return run.go(None, overwrite)
+    outputs.refuse_existing(path, resume=resume, overwrite=overwrite)
+    with outputs.claimed(path):
+        # again, now that no other run can race this one
+        outputs.refuse_existing(path, resume=resume, overwrite=overwrite, locked=True)
+        ckpt = None
         if resume:
-            ckpt = _resume_point(path, scenario)
-            if ckpt is None and path.exists() and _stored_status(path) in _FINISHED:
-                return _open_lazy(path)
-        elif (checkpoint_path(path)).exists():
-            raise ScenarioError(
-                f"{path} holds an interrupted run; resume it (--resume) or remove it to start again"
-            )
-    if ckpt is not None:
-        assert path is not None
-        state = ckpt.state
-        if not math.isnan(ckpt.mass0):
-            mass0.append(ckpt.mass0)
-        wall0 = ckpt.wall_seconds
-        resumed = _stored_resumes(path) + 1
+            ckpt = outputs.resume_point(path, scenario)
+            if ckpt is None and path.exists():
+                status = outputs.stored_status(path)
+                if status in _FINISHED:
+                    limits.notify(f"{path} holds a finished run ({status}): nothing to resume")
+                    return _open_lazy(path)
+                if not overwrite:
+                    raise ScenarioError(
+                        f"{path} holds a run that did not finish ({status or 'no status'}) and "
+                        "no checkpoint: nothing to resume; start again with --overwrite"
+                    )
+            if ckpt is None:
+                limits.notify(f"no checkpoint in {path}: starting a new run")
+        return run.go(ckpt, overwrite)
 
-    def attrs(wall: float, outcome: Outcome | None, status: str) -> dict[str, Any]:
-        a = _attrs(scenario, instance, state, wall0 + wall, outcome, status)
-        if zarr_out:
-            a["resumed"] = resumed
+
+class _Run:
+    """One run of :func:`simulate`, once its output is claimed."""
+
+    def __init__(self, scenario: Scenario, path: Path | None, every: float,
+                 on_frame: Callable[[float, dict[str, float]], None] | None,
+                 on_progress: Callable[[RunState], None] | None) -> None:
+        self.scenario = scenario
+        self.path = path
+        self.zarr_out = path is not None and is_zarr(path)
+        self.every = every
+        self.on_frame = on_frame
+        self.on_progress = on_progress
+        self.grid = scenario.grid
+        self.mass0: list[float] = []
+        self.wall0 = 0.0
+        self.resumed = 0
+        self.stop = _StopRequest()
+        self.start = time.perf_counter()
+        self.last_checkpoint = self.start
+        self.toml = scenario.to_toml()
+
+    # attributes, frames, checkpoints --------------------------------------------------------
+    def attrs(self, wall: float, outcome: Outcome | None, status: str) -> dict[str, Any]:
+        a = _attrs(self.scenario, self.instance, self.state, self.wall0 + wall, outcome, status)
+        if self.zarr_out:
+            a["resumed"] = self.resumed
         return a
 
-    sink: FrameRecorder | ZarrWriter
-    try:
-        if zarr_out:
-            assert path is not None
-            frames = ckpt.frames if ckpt is not None else None
-            sink = ZarrWriter(path, grid, attrs(0.0, None, "running"), frames=frames)
-        else:
-            sink = FrameRecorder(grid)
-    except (OSError, ValueError) as exc:
-        raise ScenarioError(f"{path}: cannot write the result ({exc})") from None
+    def record(self, s: RunState) -> None:
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            d = diagnostics.frame_diagnostics(self.grid, s.u, s.v)
+        mass0 = self.mass0[0] if self.mass0 else d["mass"]
+        with np.errstate(over="ignore", invalid="ignore"):
+            ledger = d["mass"] - mass0 - s.inflow + s.outflow
+        d.update(inflow=s.inflow, outflow=s.outflow, ledger_error=ledger, steps=s.steps)
+        _check_frame(s, d, self.grid)
+        if not self.mass0:
+            self.mass0.append(d["mass"])
+        self.sink.add(s.t, s.u, s.v, d)
+        if self.on_frame is not None:
+            self.on_frame(s.t, d)
 
-    def record(s: RunState) -> None:
-        d = diagnostics.frame_diagnostics(grid, s.u, s.v)
-        if not mass0:
-            mass0.append(d["mass"])
-        d.update(
-            inflow=s.inflow,
-            outflow=s.outflow,
-            ledger_error=d["mass"] - mass0[0] - s.inflow + s.outflow,
-            steps=s.steps,
-        )
-        sink.add(s.t, s.u, s.v, d)
-        if on_frame is not None:
-            on_frame(s.t, d)
-
-    start = time.perf_counter()
-    stop = _StopRequest()
-    last_checkpoint = [start]
-
-    def save_checkpoint(s: RunState) -> None:
-        assert path is not None and isinstance(sink, ZarrWriter)
-        wall = time.perf_counter() - start
-        checkpoint.write(checkpoint_path(path), checkpoint.Checkpoint(
-            state=s, scenario=toml_text, model=scenario.model, frames=len(sink),
-            mass0=mass0[0] if mass0 else math.nan, wall_seconds=wall0 + wall,
+    def save_checkpoint(self, s: RunState) -> None:
+        assert self.path is not None and isinstance(self.sink, ZarrWriter)
+        wall = time.perf_counter() - self.start
+        checkpoint.write(checkpoint_path(self.path), checkpoint.Checkpoint(
+            state=s, scenario=self.toml, model=self.scenario.model, frames=len(self.sink),
+            mass0=self.mass0[0] if self.mass0 else math.nan, wall_seconds=self.wall0 + wall,
         ))
-        sink.update_attrs(attrs(wall, None, "running"))
-        last_checkpoint[0] = time.perf_counter()
+        self.sink.update_attrs(self.attrs(wall, None, "running"))
+        self.last_checkpoint = time.perf_counter()
 
-    def should_stop(s: RunState) -> bool:
-        if stop.signal is not None:
-            if zarr_out:
-                save_checkpoint(s)
+    def should_stop(self, s: RunState) -> bool:
+        # a new store takes the place of an older one with its first frame: no checkpoint
+        # before it (it would be the older store's)
+        can = self.zarr_out and isinstance(self.sink, ZarrWriter) and self.sink.placed
+        if self.stop.signal is not None:
+            if can:
+                self.save_checkpoint(s)
             return True
-        if zarr_out and time.perf_counter() - last_checkpoint[0] >= every:
-            save_checkpoint(s)
+        if can and time.perf_counter() - self.last_checkpoint >= self.every:
+            self.save_checkpoint(s)
         return False
 
-    def failed(status: str, message: str, signum: int | None = None) -> SimulationError:
-        wall = time.perf_counter() - start
+    # the run ---------------------------------------------------------------------------------
+    def go(self, ckpt: checkpoint.Checkpoint | None, overwrite: bool) -> Any:
+        with self.stop.installed():
+            return self._go(ckpt)
+
+    def _go(self, ckpt: checkpoint.Checkpoint | None) -> Any:
+        scenario, path = self.scenario, self.path
+        self.instance, self.state, control = prepare(scenario)
+        source = scenario.source()
+        if ckpt is not None:
+            assert path is not None
+            self.state = ckpt.state
+            if not math.isnan(ckpt.mass0):
+                self.mass0.append(ckpt.mass0)
+            self.wall0 = ckpt.wall_seconds
+            self.resumed = outputs.stored_resumes(path) + 1
+        _announce(scenario, self.instance, self.state, control)
+        try:
+            if self.zarr_out:
+                assert path is not None
+                self.sink: FrameRecorder | ZarrWriter = ZarrWriter(
+                    path, self.grid, self.attrs(0.0, None, "running"),
+                    frames=ckpt.frames if ckpt is not None else None,
+                    before_placing=lambda: checkpoint_path(path).unlink(missing_ok=True),
+                )
+            else:
+                self.sink = FrameRecorder(self.grid)
+        except (OSError, ValueError) as exc:
+            raise ScenarioError(f"{path}: cannot write the result ({one_line(exc)})") from None
+        self.start = self.last_checkpoint = time.perf_counter()
+        state = self.state
+        try:
+            with np.errstate(under="ignore"):
+                outcome = evolve(self.instance, state, source, self.grid, control, self.record,
+                                 self.on_progress, self.should_stop)
+                if outcome.status == "max_steps" and (
+                    len(self.sink) == 0 or _last_time(self.sink) < state.t
+                ):
+                    self.record(state)
+        except (StepFailure, ScenarioError) as exc:  # a source can turn invalid during a run
+            self._drop_checkpoint()  # resuming would fail the same way
+            raise self.failed(f"failed: {exc}", str(exc)) from None
+        except KeyboardInterrupt:
+            message = f"interrupted at t={state.t:.6g}"
+            raise self.failed(message, message, signal.SIGINT) from None
+        except MemoryError:
+            message = f"out of memory at t={state.t:.6g}"
+            raise self.failed(f"failed: {message}", message) from None
+        except OSError as exc:  # a frame or a checkpoint could not be written
+            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            message = (f"cannot write {where}{exc.strerror or one_line(exc)} at "
+                       f"t={state.t:.6g}")
+            raise self.failed(f"failed: {message}", message) from None
+        except Exception as exc:
+            message = f"{type(exc).__name__} at t={state.t:.6g}: {one_line(exc)}"
+            self._drop_checkpoint()
+            raise self.failed(f"failed: {message}", message) from exc
+        if outcome.status == "stopped":
+            name = signal.Signals(self.stop.signal).name if self.stop.signal else "signal"
+            placed = isinstance(self.sink, ZarrWriter) and self.sink.placed
+            kept = " (checkpoint kept: resume it)" if placed else ""
+            message = f"interrupted by {name} at t={state.t:.6g}{kept}"
+            raise self.failed(f"interrupted at t={state.t:.6g}", message, self.stop.signal)
+        wall = time.perf_counter() - self.start
+        final = self.attrs(wall, outcome, outcome.status)
+        if isinstance(self.sink, ZarrWriter):
+            assert path is not None
+            self.sink.update_attrs(final)
+            self._drop_checkpoint()
+            return _open_lazy(path)
+        ds = self.sink.dataset(final)
+        if path is not None:
+            write(ds, path)
+            partial_path(path).unlink(missing_ok=True)  # an older failed attempt's frames
+        return ds
+
+    def _drop_checkpoint(self) -> None:
+        sink = getattr(self, "sink", None)
+        if self.path is not None and isinstance(sink, ZarrWriter) and sink.placed:
+            checkpoint_path(self.path).unlink(missing_ok=True)
+
+    def failed(self, status: str, message: str, signum: int | None = None) -> SimulationError:
+        """The error of a run that stops early, with every frame it saved written out."""
+        wall = time.perf_counter() - self.start
+        sink, path = self.sink, self.path
+        written: Path | None = None
+        partial: Any = None
         if isinstance(sink, ZarrWriter):
             assert path is not None
-            try:
-                sink.update_attrs(attrs(wall, None, status))
-                partial = _open_lazy(path)
-            except Exception:  # a frame was cut short: the checkpoint still resumes the run
-                partial = None
+            if sink.placed:
+                try:
+                    sink.update_attrs(self.attrs(wall, None, status))
+                    partial = _open_lazy(path)
+                    written = path
+                except Exception:  # a frame was cut short: the checkpoint still resumes it
+                    partial = None
+            else:  # no frame made: the older store (if any) stays as it was
+                sink.discard()
         else:
-            partial = sink.dataset(attrs(wall, None, status))
+            partial = sink.dataset(self.attrs(wall, None, status))
             if path is not None and len(sink):
-                write(partial, path)
-        return SimulationError(message, partial=partial, signal=signum)
+                target = partial_path(path)
+                try:
+                    write(partial, target)
+                    written = target
+                except OSError as exc:
+                    message += (f"; its {len(sink)} saved frames could not be written to "
+                                f"{target} ({exc.strerror})")
+        return SimulationError(message, partial=partial, signal=signum, written=written)
 
-    outcome: Outcome | None = None
-    try:
-        with stop.installed(), np.errstate(under="ignore"):
-            outcome = evolve(instance, state, source, grid, control, record, on_progress,
-                             should_stop)
-    except StepFailure as exc:
-        if zarr_out:
-            assert path is not None
-            (checkpoint_path(path)).unlink(missing_ok=True)  # resuming would fail the same way
-        raise failed(f"failed: {exc}", str(exc)) from None
-    except KeyboardInterrupt:
-        message = f"interrupted at t={state.t:.6g}"
-        raise failed(message, message, signal.SIGINT) from None
-    if outcome.status == "stopped":
-        name = signal.Signals(stop.signal).name if stop.signal is not None else "signal"
-        kept = " (checkpoint kept: resume it)" if zarr_out else ""
-        message = f"interrupted by {name} at t={state.t:.6g}{kept}"
-        raise failed(f"interrupted at t={state.t:.6g}", message, stop.signal)
-    wall = time.perf_counter() - start
-    if outcome.status == "max_steps" and (len(sink) == 0 or _last_time(sink) < state.t):
-        record(state)
-    final = attrs(wall, outcome, outcome.status)
-    if isinstance(sink, ZarrWriter):
-        assert path is not None
-        sink.update_attrs(final)
-        (checkpoint_path(path)).unlink(missing_ok=True)
-        return _open_lazy(path)
-    ds = sink.dataset(final)
-    if path is not None:
-        write(ds, path)
-    return ds
+
+def _check_frame(s: RunState, d: dict[str, float], grid: Any) -> None:
+    """No NaN or infinity may reach a result: refuse the frame, naming what is not finite."""
+    for name, layer in (("u", s.u), ("v", s.v)):
+        bad = ~np.isfinite(layer)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise StepFailure(f"no valid frame at t={s.t:.6g}: {name} is not finite at "
+                              f"{grid.describe_node(i)} (value {layer.flat[i]})")
+    for name, value in d.items():
+        if not math.isfinite(value):
+            raise StepFailure(
+                f"no valid frame at t={s.t:.6g}: {name} is not finite (value {value}); the "
+                "layers hold more than a float can add up"
+            )
+
+
+def _announce(scenario: Scenario, model: Any, state: RunState, control: Control) -> None:
+    """Say the size and a rough duration of a run that is large or long, before it starts."""
+    nodes = math.prod(scenario.grid.shape)
+    remaining = control.save_times[-1] - state.t
+    steps = 0.0
+    if remaining > 0:
+        with np.errstate(all="ignore"):
+            dt = control.cfl * float(model.stable_step(state.u, state.v))
+        if control.dt_max is not None:
+            dt = min(dt, control.dt_max)
+        if math.isfinite(dt) and dt > 0:
+            steps = remaining / dt
+        if control.max_steps is not None:
+            steps = min(steps, control.max_steps - state.steps)
+    seconds = steps * (_STEP_SECONDS + nodes * _NODE_SECONDS)
+    if nodes < limits.LARGE_NODES and seconds < _LONG_RUN:
+        return
+    layer = 8 * nodes
+    limits.notify(
+        f"{scenario.grid_label}: {nodes:.3g} nodes, {limits.size_text(layer)} per layer; about "
+        f"{steps:.2g} steps at the initial state's stable step, roughly "
+        f"{_duration(seconds)} (an estimate from {_NODE_SECONDS * 1e9:g} ns per node and step)"
+    )
+
+
+def _duration(seconds: float) -> str:
+    for unit, scale in (("years", 365.25 * 86400), ("days", 86400), ("hours", 3600),
+                        ("minutes", 60)):
+        if seconds >= 2 * scale:
+            return f"{seconds / scale:.2g} {unit}"
+    return f"{seconds:.2g} s"
 
 
 def _last_time(sink: FrameRecorder | ZarrWriter) -> float:
@@ -361,18 +462,7 @@ def _last_time(sink: FrameRecorder | ZarrWriter) -> float:
     return sink.last_time
 
 
-def _stored_resumes(path: Path) -> int:
-    import zarr
-
-    try:
-        group = zarr.open_group(str(path), mode="r", use_consolidated=False)
-        return int(group.attrs.get("resumed", 0))  # type: ignore[arg-type]
-    except Exception:
-        return 0
-
-
 def _open_lazy(path: Path) -> Any:
     import xarray as xr
 
     return xr.open_zarr(path)
-

@@ -241,6 +241,7 @@ def evolve(
             return Outcome("stopped")
         target = save[state.next_save]
         if fast is not None:
+            t_before, steps_before = state.t, state.steps
             status = fast.run(state, target, 1e-12 * t_last, info)
             if on_progress is not None:
                 on_progress(state)
@@ -248,6 +249,9 @@ def evolve(
                 raise _failure(state, grid, int(info[6]), info, state.dt)
             if status == ssp1d.STATIC:
                 return _static_tail(state, save, on_frame, fast.static_time)
+            if state.t <= t_before and state.steps > steps_before:
+                raise _stalled(state, grid, state.dt)
+            _check_ledger(state, state.inflow, state.outflow)
             continue
         f = source.at(state.t)
         dt_stable = control.cfl * model.stable_step(state.u, state.v)  # type: ignore[attr-defined]
@@ -269,12 +273,18 @@ def evolve(
             dt *= 0.5
         else:
             raise _failure(state, grid, code, info, dt * 2)
+        inflow = state.inflow
         if not source.is_zero:
             total = fixed_sum if fixed_sum is not None else grid.interior_sum(f)  # type: ignore
-            state.inflow += dt * measure * float(total)
+            inflow += dt * measure * float(total)
+        _check_ledger(state, inflow, state.outflow + outflow)
+        t_new = target if dt >= target - state.t else state.t + dt
+        if t_new <= state.t:
+            raise _stalled(state, grid, dt)
+        state.inflow = inflow
         state.outflow += outflow
         full = dt >= dt_stable
-        state.t = target if dt >= target - state.t else state.t + dt
+        state.t = t_new
         state.u, u_new = u_new, state.u
         state.v, v_new = v_new, state.v
         state.dt = dt
@@ -296,6 +306,26 @@ def _failure(state: RunState, grid: Any, code: int, info: np.ndarray, dt: float)
         f"no valid step at t={state.t:.6g}: {_MESSAGES[code]} at {where} "
         f"(value {info[1]:.6g}) even with dt={dt:.3g}"
     )
+
+
+def _stalled(state: RunState, grid: Any, dt: float) -> StepFailure:
+    """A step too small to change ``t``: the run would go on for ever without advancing."""
+    node = int(np.argmax(state.v))
+    return StepFailure(
+        f"no valid step at t={state.t:.6g}: the stable step dt={dt:.3g} is below the round-off "
+        f"of t, the largest rolling layer v={float(state.v.flat[node]):.6g} is at "
+        f"{grid.describe_node(node)}"
+    )
+
+
+def _check_ledger(state: RunState, inflow: float, outflow: float) -> None:
+    """The cumulative inflow and outflow must stay finite numbers."""
+    for name, value in (("inflow", inflow), ("outflow", outflow)):
+        if not math.isfinite(value):
+            raise StepFailure(
+                f"no valid step at t={state.t:.6g}: the cumulative {name} is not finite "
+                f"(value {value:.6g}); the source pours more than a float can hold"
+            )
 
 
 def _static_tail(state: RunState, save: tuple[float, ...], on_frame: Callable[[RunState], None],

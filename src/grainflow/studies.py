@@ -117,13 +117,15 @@ def run_all(
     try:
         rows = run_many(scenarios, scheduler=scheduler, workers=workers, keep=True,
                         on_result=done)
-    except KeyboardInterrupt:
-        raise SimulationError("interrupted", signal=signal.SIGINT) from None
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        raise SimulationError("interrupted", signal=signum) from None
     for row in rows:
         if row["status"] == "invalid":
             raise ScenarioError(row["error"])
         if row["status"] in ("failed", "error", "interrupted", "not run"):
-            raise SimulationError(row["error"] or row["status"], partial=row.get("dataset"))
+            raise SimulationError(row["error"] or row["status"], partial=row.get("dataset"),
+                                  signal=row.get("signal"))
     return [row["dataset"] for row in rows]
 
 

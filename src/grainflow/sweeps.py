@@ -36,6 +36,7 @@ import hashlib
 import itertools
 import math
 import re
+import signal
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -44,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.errors import ScenarioError, SimulationError
+from grainflow.errors import ScenarioError, SimulationError, one_line
 from grainflow.scenario import SCHEMA, Scenario, read_toml
 
 __all__ = [
@@ -251,6 +252,8 @@ class Sweep:
                 error = ""
             except ScenarioError as exc:
                 scenario, error = None, str(exc)
+            except Exception as exc:  # whatever these values make fail: a row, not the end
+                scenario, error = None, f"{type(exc).__name__}: {one_line(exc)}"
             assert scenario is not None or error
             text = scenario.to_toml() if scenario is not None else repr(sorted(values.items()))
             digest = hashlib.sha1(text.encode()).hexdigest()[:8]
@@ -292,21 +295,29 @@ def run_member(scenario: Scenario, out: str | None = None, keep: bool = False,
 
     start = time.perf_counter()
     ds = None
+    result = out or ""
     try:
         with threads_mod.using(threads):
-            ds = simulate(scenario, out=out, resume=out is not None and is_zarr(out))
+            # the sweep owns its runs' files: an unfinished result is run again
+            ds = simulate(scenario, out=out, resume=out is not None and is_zarr(out),
+                          overwrite=True)
         row = summary_row(ds)
     except SimulationError as exc:
         ds = exc.partial
         row = summary_row(ds) if ds is not None else {}
         stopped = str(exc).startswith("interrupted")
         row.update(status="interrupted" if stopped else "failed", error=str(exc))
+        if exc.signal is not None:
+            row["signal"] = int(exc.signal)
+        result = str(exc.written) if exc.written is not None else ""
     except ScenarioError as exc:
         row = {"status": "invalid", "error": str(exc)}
+        result = ""
     except Exception as exc:  # a bug must not stop the other runs: report it in the index
-        row = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
+        row = {"status": "error", "error": f"{type(exc).__name__}: {one_line(exc)}"}
+        result = ""
     row.setdefault("wall_seconds", time.perf_counter() - start)
-    row["result"] = out or ""
+    row["result"] = result
     row["reused"] = False
     if keep and ds is not None:
         row["dataset"] = ds.load()
@@ -319,11 +330,13 @@ def _reuse(path: Path, keep: bool) -> dict[str, Any] | None:
 
     if not path.exists():
         return None
+    if not (path.is_file() or path.is_dir()):
+        return None  # not a result (the run refuses to replace it, in its row)
     try:
         ds = open_result(path)
-    except (OSError, ValueError, KeyError):
-        return None  # unreadable: run it again
-    row = summary_row(ds)
+        row = summary_row(ds)
+    except Exception:  # unreadable or damaged: run it again
+        return None
     if row["status"] not in _FINISHED:
         return None  # failed or stopped before its end: run it again
     row.update(result=str(path), reused=True)
@@ -332,56 +345,11 @@ def _reuse(path: Path, keep: bool) -> dict[str, Any] | None:
     return row
 
 
-def _check_address(address: str) -> None:
-    """Refuse a scheduler address Dask cannot parse (e.g. one without a port), in one line."""
-    from distributed.comm import parse_address, parse_host_port
-    from distributed.comm.registry import backends
-
-    try:
-        protocol, location = parse_address(address)
-        if protocol not in backends:
-            raise ValueError(f"unknown protocol {protocol!r} (known: {', '.join(backends)})")
-        if protocol in ("tcp", "tls", "ws", "wss"):
-            parse_host_port(location)
-    except (ValueError, TypeError) as exc:
-        raise ScenarioError(f"cannot reach the Dask scheduler at {address!r} ({exc}; give an "
-                            "address such as tcp://host:8786)") from None
-
-
 def _client(scheduler: str | None, workers: int | None, tasks: int) -> tuple[Any, Any]:
-    """A Dask client (and the LocalCluster it owns, if any).
+    """A Dask client and the local cluster it owns (see :func:`grainflow.cluster.connect`)."""
+    from grainflow.cluster import connect
 
-    The client is not made Dask's default one, so that nothing else in this process (such as
-    xarray's file locks) tries to use it, or a client that failed to connect.
-
-    Raises
-    ------
-    ScenarioError
-        If the scheduler cannot be reached or the local cluster cannot be started (one line).
-    """
-    import logging
-
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler is None:
-        from grainflow.threads import available_cores
-
-        n = workers if workers is not None else max(1, min(available_cores(), tasks))
-        cluster = None
-        try:
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-            return Client(cluster, set_as_default=False), cluster
-        except Exception as exc:  # whatever the cluster raises, it is one line for the user
-            if cluster is not None:
-                cluster.close()
-            raise ScenarioError(f"cannot start a local Dask cluster of {n} workers "
-                                f"({type(exc).__name__}: {exc})") from None
-    _check_address(scheduler)
-    try:
-        return Client(scheduler, timeout="10s", set_as_default=False), None
-    except Exception as exc:  # a bad address is a ValueError, an unreachable one an OSError
-        raise ScenarioError(f"cannot reach the Dask scheduler at {scheduler!r} ({exc})") from None
+    return connect(scheduler, workers, tasks)
 
 
 def run_many(
@@ -574,8 +542,15 @@ def run_sweep(
     Raises
     ------
     ScenarioError
-        If the Dask cluster cannot be reached or started: nothing is written then.
+        If the Dask cluster cannot be reached or started, or another sweep writes ``out_dir``
+        (its index is locked): nothing is written then.
+    SimulationError
+        If SIGINT or SIGTERM stopped the sweep (``err.signal``; ``err.partial`` is the index,
+        written with every run that finished).
     """
+    from grainflow import outputs
+    from grainflow.cluster import Interrupted, interruptible
+
     if not isinstance(sweep, Sweep):
         sweep = Sweep.from_toml(sweep)
     out_dir = Path(out_dir)
@@ -583,20 +558,43 @@ def run_sweep(
     valid = [m for m in members if m.scenario is not None]
     outs: list[str | Path | None] = [out_dir / "runs" / f"{m.name}.{sweep.format}"
                                      for m in valid]
-    # connect to (or start) the cluster before anything is written: a bad address leaves no
-    # output folder behind
     client = cluster = None
-    if scheduler != INLINE:
-        pending = sum(1 for o in outs if o is not None and _reuse(Path(o), False) is None)
-        if pending:
-            client, cluster = _client(scheduler, workers, pending)
-    try:
-        return _run_sweep(sweep, out_dir, members, valid, outs, client, on_result, index_every)
-    finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+    with interruptible():
+        try:
+            # connect to (or start) the cluster before anything is written: a bad address
+            # leaves no output folder behind
+            if scheduler != INLINE:
+                pending = sum(1 for o in outs if o is not None and _reuse(Path(o), False) is None)
+                if pending:
+                    client, cluster = _client(scheduler, workers, pending)
+            with outputs.claimed(out_dir / "sweep.nc"):  # one sweep writes a folder at a time
+                return _run_sweep(sweep, out_dir, members, valid, outs, client, on_result,
+                                  index_every)
+        except Interrupted as exc:  # before the runs started, or between two of them
+            name = signal.Signals(exc.signum).name
+            raise SimulationError(f"sweep interrupted by {name}", signal=exc.signum) from None
+        finally:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+            if client is not None:
+                _tidy(outs)
+
+
+def _tidy(outs: Sequence[str | Path | None]) -> None:
+    """Remove the locks and temporary files of runs that were stopped with their workers."""
+    from grainflow import locks
+    from grainflow.io import remove_litter
+
+    for out in outs:
+        if out is None or not locks.lock_path(out).exists():
+            continue
+        try:
+            with locks.hold(out):  # taken over only where no live run holds it
+                remove_litter(out)
+        except ScenarioError:
+            pass
 
 
 def _run_sweep(sweep: Sweep, out_dir: Path, members: list[Member], valid: list[Member],
@@ -604,6 +602,7 @@ def _run_sweep(sweep: Sweep, out_dir: Path, members: list[Member], valid: list[M
                on_result: Callable[[Member, dict[str, Any], int, int], None] | None,
                index_every: float) -> Any:
     """The body of :func:`run_sweep`, once the cluster (if any) is connected."""
+    from grainflow.cluster import Interrupted
     from grainflow.io import write
 
     try:
@@ -633,10 +632,17 @@ def _run_sweep(sweep: Sweep, out_dir: Path, members: list[Member], valid: list[M
     scenarios += [None] * (len(members) - len(valid))
     outs = outs + [None] * (len(members) - len(valid))
     errors = [m.error for m in members if m.scenario is None]
+    stopped: int | None = None
     try:
         run_many(scenarios, outs, scheduler=INLINE if client is None else None, errors=errors,
                  on_result=record, client=client)
-    finally:
-        index = _index(sweep, members, rows, out_dir)
-        write(index, index_path)
+    except Interrupted as exc:  # the index is written all the same
+        stopped = exc.signum
+    index = _index(sweep, members, rows, out_dir)
+    write(index, index_path)
+    stopped = stopped or next((int(r["signal"]) for r in rows if r and r.get("signal")), None)
+    if stopped is not None:
+        name = signal.Signals(stopped).name
+        raise SimulationError(f"sweep interrupted by {name}", partial=index, signal=stopped,
+                              written=index_path)
     return index
