@@ -40,7 +40,7 @@ f = "0.2*(x > 0.45)*(x < 0.55)"
 [run]
 t_end = 0.8
 save_every = 0.1
-dt = 2e-5
+dt = 1e-5
 checkpoint_every = 0.1
 """
 
@@ -205,6 +205,22 @@ def test_zarr_writer_cuts_back_to_the_checkpoint(tmp_path: Path) -> None:
     assert ds["u"].values[:, 10].tolist() == (u[10] + np.arange(4)).tolist()
 
 
+def _wait_for_a_checkpoint_past_zero(proc: subprocess.Popen[bytes], ckpt: Path) -> None:
+    """Wait until the running ``proc`` has checkpointed a state with t > 0: an event, not a
+    time, so that a busy machine only makes the wait longer."""
+    deadline = time.monotonic() + 300
+    while True:
+        assert proc.poll() is None, proc.stderr.read().decode()  # type: ignore[union-attr]
+        assert time.monotonic() < deadline, "no checkpoint with t > 0 was written"
+        if ckpt.exists():
+            try:
+                if checkpoint.read(ckpt).state.t > 0.0:
+                    return
+            except ScenarioError:  # replaced while it was read: read the next one
+                pass
+        time.sleep(0.02)
+
+
 def test_sigkill_then_resume_gives_the_uninterrupted_arrays(tmp_path: Path) -> None:
     import xarray as xr
 
@@ -218,14 +234,9 @@ def test_sigkill_then_resume_gives_the_uninterrupted_arrays(tmp_path: Path) -> N
            "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 120
-        while not ckpt.exists():
-            assert proc.poll() is None, proc.stderr.read().decode()  # type: ignore[union-attr]
-            assert time.monotonic() < deadline, "no checkpoint was written"
-            time.sleep(0.02)
+        _wait_for_a_checkpoint_past_zero(proc, ckpt)
         live = xr.open_zarr(store)  # a reader opens the run while it goes on
         assert live.sizes["time"] >= 1 and live.attrs["status"] == "running"
-        time.sleep(0.15)  # let it save a frame or two past the checkpoint
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
@@ -275,15 +286,10 @@ def test_sigterm_checkpoints_and_exits_with_143(tmp_path: Path) -> None:
            "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 120
-        while not (store / "zarr.json").exists():
-            assert proc.poll() is None, proc.stderr.read().decode()  # type: ignore[union-attr]
-            assert time.monotonic() < deadline, "the run made no store"
-            time.sleep(0.02)
-        time.sleep(0.3)  # let it save a few frames
+        _wait_for_a_checkpoint_past_zero(proc, checkpoint_path(store))
     finally:
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM
     lines = err.decode().strip().splitlines()
     assert len(lines) == 1 and "interrupted by SIGTERM" in lines[0], lines

@@ -3,7 +3,8 @@
 Every command turns bad input into one line on stderr and a non-zero exit status (2 for a bad
 scenario or argument, 1 for a run that could not finish, 128 + the signal for a run a signal
 interrupted: 130 for Ctrl-C, 143 for SIGTERM); heavy libraries are imported inside
-the commands so that ``grainflow --help`` is fast.
+the commands so that ``grainflow --help`` is fast. Notices (a large grid, a long run, what a
+``--resume`` found) are printed on stderr as they come (:func:`grainflow.limits.notify`).
 """
 
 from __future__ import annotations
@@ -479,6 +480,8 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
 @_one_line_os_errors
 def plot(result: Path, out: Path | None, animate: Path | None) -> None:
     """Plot a result file written by 'grainflow run'."""
+    from grainflow.errors import ScenarioError, one_line
+    from grainflow.inputs import check_result
     from grainflow.io import open_result
 
     if not result.exists():
@@ -486,9 +489,12 @@ def plot(result: Path, out: Path | None, animate: Path | None) -> None:
     _check_output(out or result.with_suffix(".png"), "--out", FIGURE_SUFFIXES, "figures")
     _check_animation_path(animate)
     try:
+        check_result(result)
         ds = open_result(result)
-    except (OSError, ValueError) as exc:
-        _fail(f"{result}: cannot read result ({exc})")
+    except ScenarioError as exc:
+        _fail(str(exc))
+    except Exception as exc:  # the netCDF, HDF5 and zarr libraries raise many kinds
+        _fail(f"{result}: cannot read result ({one_line(exc)})")
     if "u" not in ds.variables:
         kind = " (a sweep index: plot the files of its 'result' variable)" if "status" in ds else ""
         _fail(f"{result}: not the result of a run{kind}")

@@ -81,6 +81,7 @@ def compare(
     *,
     frames: int = 4,
     on_result: Callable[[str, Any], None] | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run every model of ``models`` on ``scenario``; optionally write the results and figure.
 
@@ -97,13 +98,16 @@ def compare(
         How many saved times the profile panels draw.
     on_result
         Called with ``(model, dataset)`` after each run.
+    overwrite
+        Replace results that exist in ``out``; without it, an existing one is refused before
+        anything runs.
 
     Returns
     -------
     dict
         The datasets by model name, in the order given.
     """
-    from grainflow.io import write
+    from grainflow.outputs import refuse_existing
     from grainflow.simulation import simulate
 
     if not isinstance(scenario, Scenario):
@@ -111,11 +115,13 @@ def compare(
     names = parse_models(models)
     scenarios = {m: scenario.with_overrides({"model.name": m}) for m in names}
     check_runnable(scenarios)
+    paths = {m: None if out is None else result_path(out, scenario.name, m) for m in names}
+    for path in paths.values():
+        if path is not None:
+            refuse_existing(path, resume=False, overwrite=overwrite)
     results: dict[str, Any] = {}
     for m, sc in scenarios.items():
-        ds = simulate(sc)
-        if out is not None:
-            write(ds, result_path(out, scenario.name, m))
+        ds = simulate(sc, out=paths[m], overwrite=overwrite)
         results[m] = ds
         if on_result is not None:
             on_result(m, ds)

@@ -35,6 +35,7 @@ __all__ = [
     "MAX_MASK_PIXELS",
     "MAX_TOML_BYTES",
     "check_regular",
+    "check_result",
     "load_nc_field",
     "load_npy",
     "load_png_mask",
@@ -67,12 +68,14 @@ def _kind(mode: int) -> str:
 
 def _check_stat(st: os.stat_result, path: Path, where: str, max_bytes: int | None,
                 what: str) -> int:
+    # "pile.toml: a FIFO ..." for the file itself, "pile.toml [initial] u: 'u.npy' is ..."
+    subject = f"{where}:" if where == str(path) else f"{where}: {str(path)!r} is"
     if not stat.S_ISREG(st.st_mode):
-        raise ScenarioError(f"{where}: {str(path)!r} is {_kind(st.st_mode)}, not a regular file")
+        raise ScenarioError(f"{subject} {_kind(st.st_mode)}, not a regular file")
     if max_bytes is not None and st.st_size > max_bytes:
         raise ScenarioError(
-            f"{where}: {str(path)!r} is {size_text(st.st_size)}, more than the "
-            f"{size_text(max_bytes)} {what} may be"
+            f"{subject} {size_text(st.st_size)}, more than the {size_text(max_bytes)} {what} "
+            "may be"
         )
     return int(st.st_size)
 
@@ -277,3 +280,22 @@ def load_nc_field(path: Path, where: str, name: str, shape: tuple[int, ...]) -> 
             raise ScenarioError(f"{where}: cannot read variable {name!r} of {str(path)!r} "
                                 f"({one_line(exc, 120)})") from None
     return values
+
+
+def check_result(path: Path) -> None:
+    """A result to read (``grainflow plot``): a Zarr store, or a regular netCDF file that fits
+    in the memory this process may use (it is read whole)."""
+    where = str(path)
+    if path.is_dir():
+        if not ((path / "zarr.json").exists() or (path / ".zgroup").exists()):
+            raise ScenarioError(f"{where}: a folder that is not a Zarr store")
+        return
+    memory = available()
+    with open_regular(path, where) as (fh, size):
+        head = fh.read(8)
+    if not head.startswith(_NC_SIGNATURES):
+        what = "an empty file" if not head else f"it starts with {head[:8]!r}"
+        raise ScenarioError(f"{where}: not a netCDF file ({what})")
+    if 2 * size > memory.free:
+        raise ScenarioError(f"{where}: reading its {size_text(size)} needs about "
+                            f"{size_text(2 * size)}; {memory.text}")

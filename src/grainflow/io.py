@@ -2,12 +2,15 @@
 
 Variables and their attributes come from the field table in :mod:`grainflow.fields`.
 
-A ``.nc`` result is written once, atomically, when the run ends. A ``.zarr`` result is a
-directory that :class:`ZarrWriter` creates when the run starts and appends every saved frame to
+A ``.nc`` result is written once, atomically, when the run ends (a write error of the netCDF
+library, such as a full disk, is an :class:`OSError` naming the file). A ``.zarr`` result is a
+directory that :class:`ZarrWriter` builds beside its place when the run starts, moves in place
+with the first frame (an older store there is kept until then) and appends every saved frame to
 as soon as it is made (chunked along ``time``), so ``xarray.open_zarr`` can read a run that is
 still going. Every file of the store is replaced atomically and the store's consolidated
 metadata is rewritten after a frame is complete, so a reader sees whole frames only; a run that
-is killed keeps every frame it appended.
+is killed keeps every frame it appended. The temporary files a killed run leaves are removed by
+:func:`remove_litter`.
 """
 
 from __future__ import annotations

@@ -601,6 +601,13 @@ class Scenario:
             _check_edges(values, grid, where, name)
             layers.append(values)
         _check_slopes(layers[0], grid, self.params.alpha, f"{self.origin} [initial] u")
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = float(np.sum(layers[0]) + np.sum(layers[1])) * grid.cell_measure
+        if not math.isfinite(total):
+            raise ScenarioError(
+                f"{self.origin} [initial]: u + v hold more matter than a float can hold "
+                f"(their integral over the table overflows; largest v {float(layers[1].max()):.6g})"
+            )
         return layers[0], layers[1]
 
     def source(self) -> Source:

@@ -345,9 +345,8 @@ class _Run:
             message = f"out of memory at t={state.t:.6g}"
             raise self.failed(f"failed: {message}", message) from None
         except OSError as exc:  # a frame or a checkpoint could not be written
-            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-            message = (f"cannot write {where}{exc.strerror or one_line(exc)} at "
-                       f"t={state.t:.6g}")
+            where = getattr(exc, "filename", None) or path
+            message = f"cannot write {where} ({exc.strerror or one_line(exc)}) at t={state.t:.6g}"
             raise self.failed(f"failed: {message}", message) from None
         except Exception as exc:
             message = f"{type(exc).__name__} at t={state.t:.6g}: {one_line(exc)}"

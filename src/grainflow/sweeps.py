@@ -289,6 +289,8 @@ def run_member(scenario: Scenario, out: str | None = None, keep: bool = False,
     ``"error"`` (anything else), and ``error`` says why. A ``.zarr`` ``out`` holding an
     interrupted run with its checkpoint is resumed from it.
     """
+    import dask
+
     from grainflow import threads as threads_mod
     from grainflow.io import is_zarr
     from grainflow.simulation import simulate
@@ -297,7 +299,9 @@ def run_member(scenario: Scenario, out: str | None = None, keep: bool = False,
     ds = None
     result = out or ""
     try:
-        with threads_mod.using(threads):
+        # the files are written here, not through Dask: on a worker, xarray would otherwise
+        # take a cluster-wide lock, and with it a client that outlives a cluster shut down
+        with threads_mod.using(threads), dask.config.set(scheduler="synchronous"):
             # the sweep owns its runs' files: an unfinished result is run again
             ds = simulate(scenario, out=out, resume=out is not None and is_zarr(out),
                           overwrite=True)
