@@ -453,6 +453,26 @@ def test_a_memory_limit_is_read_from_the_process(tmp_path: Path) -> None:
     assert "(ulimit -v 4194304)" in line
 
 
+def test_a_large_or_long_run_is_announced_before_it_starts(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    from grainflow.errors import SimulationError
+
+    monkeypatch.setattr(limits, "LARGE_NODES", 40)  # 51 nodes count as a large grid here
+    scenario_file = pile(tmp_path, "t_end = 1.0", "t_end = 1.0\ndt = 1e-7")
+    said: list[str] = []
+    with limits.listen(said.append):
+        sc = Scenario.from_toml(scenario_file)
+        with pytest.raises(SimulationError, match="interrupted"):
+            simulate(sc, on_progress=lambda s: (said.append("stepping"),
+                                                signal.raise_signal(signal.SIGINT)))
+    grid = f"{scenario_file} [grid] n = 50"
+    assert said[0] == f"{grid}: 51 nodes, 408 bytes per layer; setting up the initial data takes " \
+                      "a while"
+    assert said[1].startswith(f"{grid}: 51 nodes, 408 bytes per layer; about 1e+07 steps of the "
+                              "first step's size, roughly 8.5 minutes")
+    assert said[2] == "stepping"
+
+
 # a run that fails: exit status 1, one line, its frames kept with their status --------------
 def _partial_status(path: Path) -> tuple[str, int]:
     ds = open_result(path)

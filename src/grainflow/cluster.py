@@ -150,8 +150,12 @@ def connect(scheduler: str | None, workers: int | None, tasks: int) -> tuple[Any
         main = threading.current_thread() is threading.main_thread()
         old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
         try:  # the workers start with SIGINT ignored (see the module notes)
+            # no dashboard; the scheduler's HTTP routes on a free loopback port (its default,
+            # 8787, is taken when two clusters run on one machine, and Dask warns about it)
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address="127.0.0.1:0",
+                                   scheduler_kwargs={"dashboard": False},
+                                   silence_logs=logging.ERROR)
             return Client(cluster, set_as_default=False), cluster
         except Exception as exc:  # whatever the cluster raises, it is one line for the user
             if cluster is not None:

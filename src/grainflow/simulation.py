@@ -442,8 +442,8 @@ def _announce(scenario: Scenario, model: Any, state: RunState, control: Control)
     layer = 8 * nodes
     limits.notify(
         f"{scenario.grid_label}: {nodes:.3g} nodes, {limits.size_text(layer)} per layer; about "
-        f"{steps:.2g} steps at the initial state's stable step, roughly "
-        f"{_duration(seconds)} (an estimate from {_NODE_SECONDS * 1e9:g} ns per node and step)"
+        f"{steps:.2g} steps of the first step's size, roughly {_duration(seconds)} (an estimate "
+        f"from {_STEP_SECONDS * 1e6:g} us per step and {_NODE_SECONDS * 1e9:g} ns per node)"
     )
 
 
