@@ -70,7 +70,7 @@ dt = 1e-3
 LONG = POURED.replace("dt = 1e-3", "dt = 2e-6").replace("t_end = 0.5", "t_end = 0.4")
 
 
-# helpers -----------------------------------------------------------------------------------
+# building the cases ------------------------------------------------------------------------
 def snapshot(folder: Path) -> dict[str, tuple[str, str]]:
     """Every entry under ``folder`` (hidden ones too) with its kind and content digest."""
     out: dict[str, tuple[str, str]] = {}

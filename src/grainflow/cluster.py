@@ -155,7 +155,7 @@ def connect(scheduler: str | None, workers: int | None, tasks: int) -> tuple[Any
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address="127.0.0.1:0",
                                    scheduler_kwargs={"dashboard": False},
-                                   silence_logs=logging.ERROR)
+                                   silence_logs=logging.CRITICAL)
             return Client(cluster, set_as_default=False), cluster
         except Exception as exc:  # whatever the cluster raises, it is one line for the user
             if cluster is not None:

@@ -109,47 +109,54 @@ def hold(out: str | Path) -> Iterator[str]:
 
     out = Path(out)
     path = lock_path(out)
-    while True:
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-        except OSError as exc:
-            raise ScenarioError(f"{out}: cannot make the lock file {path.name} "
-                                f"({exc.strerror})") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = _read(fd)
+    fd = -1
+    held = False  # a signal may come at any point: the lock file is removed if it is ours
+    try:
+        while True:
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise ScenarioError(f"{out}: cannot make the lock file {path.name} "
+                                    f"({exc.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise _busy(out, _read(fd)) from None
+            except OSError as exc:
+                if exc.errno not in _NO_LOCKS:
+                    raise ScenarioError(f"{out}: cannot lock {path.name} "
+                                        f"({exc.strerror})") from None
+                holder = _read(fd)  # no locks here: the holder's process id decides
+                if _alive_elsewhere(holder):
+                    raise _busy(out, holder) from None
+            held = True
+            if _same(fd, path):  # not removed (and made again) by its last holder meanwhile
+                break
+            held = False
             os.close(fd)
-            raise _busy(out, holder) from None
+            fd = -1
+        stale = _read(fd)
+        try:
+            os.ftruncate(fd, 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, (_holder_text() + "\n").encode())
         except OSError as exc:
-            if exc.errno not in _NO_LOCKS:
-                os.close(fd)
-                raise ScenarioError(f"{out}: cannot lock {path.name} ({exc.strerror})") from None
-            holder = _read(fd)  # no locks here: the holder's process id decides
-            if _alive_elsewhere(holder):
-                os.close(fd)
-                raise _busy(out, holder) from None
-        try:  # the file may have been removed (and made again) by its last holder meanwhile
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    stale = _read(fd)
-    try:
-        os.ftruncate(fd, 0)
-        os.lseek(fd, 0, os.SEEK_SET)
-        os.write(fd, (_holder_text() + "\n").encode())
-    except OSError as exc:
-        os.close(fd)
-        raise ScenarioError(f"{out}: cannot write the lock file {path.name} "
-                            f"({exc.strerror})") from None
-    try:
+            raise ScenarioError(f"{out}: cannot write the lock file {path.name} "
+                                f"({exc.strerror})") from None
         yield stale
     finally:
-        try:
-            path.unlink()
-        except OSError:
-            pass
-        os.close(fd)
+        if held and _same(fd, path):
+            try:
+                path.unlink()
+            except OSError:
+                pass
+        if fd >= 0:
+            os.close(fd)
+
+
+def _same(fd: int, path: Path) -> bool:
+    """Whether the open file ``fd`` is the file at ``path``."""
+    try:
+        return os.path.samestat(os.fstat(fd), os.stat(path))
+    except OSError:
+        return False

@@ -3,7 +3,9 @@
 Each step is proposed as ``cfl * model.stable_step(u, v)`` (never more than the user's ``dt``,
 never past the next saved time), taken, and checked against the properties the model
 guarantees (Section 5). A step that fails the check is halved and retried (Remark 4.1); a step
-that still fails after ``max_halvings`` halvings stops the run with :class:`StepFailure`. Since
+that still fails after ``max_halvings`` halvings stops the run with :class:`StepFailure`, and so
+do a step too small to change ``t`` and a cumulative inflow or outflow that is no longer a
+finite number. Since
 every step starts again from the stable step, the step size cannot shrink toward zero over a
 run, and the loop stops by itself at the static state (the rolling layer is gone and no source
 pours, or a full step changes nothing).

@@ -582,8 +582,7 @@ def run_sweep(
                 client.close()
             if cluster is not None:
                 cluster.close()
-            if client is not None:
-                _tidy(outs)
+            _tidy(outs)  # after a stop: the runs stopped with their workers, or mid-start
 
 
 def _tidy(outs: Sequence[str | Path | None]) -> None:
