@@ -248,7 +248,7 @@ def _problem(ck: Checkpoint) -> str:
         return f"wall_seconds = {ck.wall_seconds} is not a finite number >= 0"
     try:
         tomllib.loads(ck.scenario)
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         return f"its scenario is not TOML: {one_line(exc, 80)}"
     return ""
 

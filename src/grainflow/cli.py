@@ -135,7 +135,7 @@ def _parse_set(items: tuple[str, ...]) -> dict[str, Any]:
             _fail(f"--set {item!r}: use section.key=value, e.g. --set model.beta=2")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, RecursionError):
             value = text
         if isinstance(value, str) and value.lower().endswith((".npy", ".nc", ".png")):
             value = str(Path(value).expanduser().absolute())  # a file named here: from here

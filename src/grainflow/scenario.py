@@ -91,10 +91,16 @@ def _suggest(name: str, options: list[str]) -> str:
     return f"; did you mean {match[0]!r}?" if match else ""
 
 
+def _shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters for a one-line message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _check_value(key: Key, value: Any, where: str) -> Any:
     if key.kind in ("number", "positive", "nonneg"):
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"{where} must be a number, got {value!r}")
+            raise ScenarioError(f"{where} must be a number, got {_shown(value)}")
         value = float(value)
         if not math.isfinite(value):
             raise ScenarioError(f"{where} must be finite, got {value}")
@@ -103,11 +109,11 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         return value
     if key.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{where} must be an integer, got {value!r}")
+            raise ScenarioError(f"{where} must be an integer, got {_shown(value)}")
         return value
     if key.kind == "str":
         if not isinstance(value, str):
-            raise ScenarioError(f"{where} must be a string, got {value!r}")
+            raise ScenarioError(f"{where} must be a string, got {_shown(value)}")
         return value
     if key.kind == "field":
         if isinstance(value, bool) or not isinstance(value, str | int | float):
@@ -117,13 +123,15 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         if isinstance(value, list) and len(value) == 2:
             return [_check_value(Key("positive", None, ""), v, where) for v in value]
         if isinstance(value, list):
-            raise ScenarioError(f"{where} must be a number or a list [Lx, Ly], got {value!r}")
+            raise ScenarioError(f"{where} must be a number or a list [Lx, Ly], got {_shown(value)}")
         return _check_value(Key("positive", None, ""), value, where)
     if key.kind == "counts":
         if isinstance(value, list) and len(value) == 2:
             return [_check_value(Key("int", None, ""), v, where) for v in value]
         if isinstance(value, list):
-            raise ScenarioError(f"{where} must be an integer or a list [nx, ny], got {value!r}")
+            raise ScenarioError(
+                f"{where} must be an integer or a list [nx, ny], got {_shown(value)}"
+            )
         return _check_value(Key("int", None, ""), value, where)
     if key.kind == "mask":
         if value is None:
@@ -135,7 +143,7 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         if not isinstance(value, list) or not all(
             isinstance(t, int | float) and not isinstance(t, bool) for t in value
         ):
-            raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
+            raise ScenarioError(f"{where} must be a list of numbers, got {_shown(value)}")
         if len(value) > _MAX_FRAMES + 1:
             raise ScenarioError(f"{where} lists {len(value)} times; at most {_MAX_FRAMES + 1}")
         times = [float(t) for t in value]
@@ -376,10 +384,18 @@ def read_toml(path: Path, what: str) -> tuple[str, dict[str, Any]]:
     if not path.exists() and not path.is_symlink():
         raise ScenarioError(f"{path}: {what} file not found")
     text = inputs.read_text(path, str(path), what)
+    return text, parse_toml(text, str(path))
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """Parsed TOML text; invalid or too deeply nested text is one line naming ``where``."""
     try:
-        return text, tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML ({exc})") from None
+        raise ScenarioError(f"{where}: invalid TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: invalid TOML (arrays or tables nested too deeply to "
+                            "read)") from None
 
 
 @dataclass(frozen=True)
@@ -432,11 +448,7 @@ class Scenario:
     def from_text(cls, text: str, *, name: str = "scenario", base_dir: str | Path | None = None
                   ) -> Scenario:
         """Parse and validate TOML text."""
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{name}: invalid TOML ({exc})") from None
-        return cls.from_dict(data, name=name, base_dir=base_dir)
+        return cls.from_dict(parse_toml(text, name), name=name, base_dir=base_dir)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
@@ -577,6 +589,9 @@ class Scenario:
             raise ScenarioError(f"{where} cfl must lie in (0, 1], got {r['cfl']:g}")
         if r["max_steps"] is not None and r["max_steps"] < 1:
             raise ScenarioError(f"{where} max_steps must be >= 1, got {r['max_steps']}")
+        if r["dt"] is not None and t_end + r["dt"] <= t_end:
+            raise ScenarioError(f"{where} dt={r['dt']:g} is below the round-off of "
+                                f"t_end={t_end:g}: steps of it could never reach the end")
         return RunSpec(
             t_end=t_end,
             save_times=tuple(float(t) for t in times),

@@ -312,7 +312,7 @@ class _Run:
                 self.mass0.append(ckpt.mass0)
             self.wall0 = ckpt.wall_seconds
             self.resumed = outputs.stored_resumes(path) + 1
-        _announce(scenario, self.instance, self.state, control)
+        _announce(scenario, self.instance, self.state, control, source)
         try:
             if self.zarr_out:
                 assert path is not None
@@ -422,12 +422,13 @@ def _check_frame(s: RunState, d: dict[str, float], grid: Any) -> None:
             )
 
 
-def _announce(scenario: Scenario, model: Any, state: RunState, control: Control) -> None:
+def _announce(scenario: Scenario, model: Any, state: RunState, control: Control,
+              source: Any) -> None:
     """Say the size and a rough duration of a run that is large or long, before it starts."""
     nodes = math.prod(scenario.grid.shape)
     remaining = control.save_times[-1] - state.t
     steps = 0.0
-    if remaining > 0:
+    if remaining > 0 and (state.v.any() or not source.is_zero):  # else static from the start
         with np.errstate(all="ignore"):
             dt = control.cfl * float(model.stable_step(state.u, state.v))
         if control.dt_max is not None:
@@ -440,14 +441,17 @@ def _announce(scenario: Scenario, model: Any, state: RunState, control: Control)
     if nodes < limits.LARGE_NODES and seconds < _LONG_RUN:
         return
     layer = 8 * nodes
+    count = f"about {steps:.2g}" if math.isfinite(steps) else "more than 1e308"
     limits.notify(
-        f"{scenario.grid_label}: {nodes:.3g} nodes, {limits.size_text(layer)} per layer; about "
-        f"{steps:.2g} steps of the first step's size, roughly {_duration(seconds)} (an estimate "
+        f"{scenario.grid_label}: {nodes:.3g} nodes, {limits.size_text(layer)} per layer; "
+        f"{count} steps of the first step's size, roughly {_duration(seconds)} (an estimate "
         f"from {_STEP_SECONDS * 1e6:g} us per step and {_NODE_SECONDS * 1e9:g} ns per node)"
     )
 
 
 def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "for ever"
     for unit, scale in (("years", 365.25 * 86400), ("days", 86400), ("hours", 3600),
                         ("minutes", 60)):
         if seconds >= 2 * scale:
