@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow import expressions
+from grainflow import expressions, inputs, limits
 from grainflow.errors import ScenarioError
 from grainflow.grids import ACTIVE, SINK, WALL, Grid, Grid1D, Grid2D
 from grainflow.models import MODELS, Params
@@ -85,6 +85,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 _TOP_LEVEL = {"title": "a one-line title", "description": "what the scenario shows"}
+#: Most saved frames of a run (from save_every or save_at).
+_MAX_FRAMES = 100_000
 
 
 def _suggest(name: str, options: list[str]) -> str:
@@ -92,10 +94,16 @@ def _suggest(name: str, options: list[str]) -> str:
     return f"; did you mean {match[0]!r}?" if match else ""
 
 
+def _shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters for a one-line message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _check_value(key: Key, value: Any, where: str) -> Any:
     if key.kind in ("number", "positive", "nonneg"):
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"{where} must be a number, got {value!r}")
+            raise ScenarioError(f"{where} must be a number, got {_shown(value)}")
         value = float(value)
         if not math.isfinite(value):
             raise ScenarioError(f"{where} must be finite, got {value}")
@@ -104,11 +112,11 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         return value
     if key.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{where} must be an integer, got {value!r}")
+            raise ScenarioError(f"{where} must be an integer, got {_shown(value)}")
         return value
     if key.kind == "str":
         if not isinstance(value, str):
-            raise ScenarioError(f"{where} must be a string, got {value!r}")
+            raise ScenarioError(f"{where} must be a string, got {_shown(value)}")
         return value
     if key.kind == "field":
         if isinstance(value, bool) or not isinstance(value, str | int | float):
@@ -118,13 +126,15 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         if isinstance(value, list) and len(value) == 2:
             return [_check_value(Key("positive", None, ""), v, where) for v in value]
         if isinstance(value, list):
-            raise ScenarioError(f"{where} must be a number or a list [Lx, Ly], got {value!r}")
+            raise ScenarioError(f"{where} must be a number or a list [Lx, Ly], got {_shown(value)}")
         return _check_value(Key("positive", None, ""), value, where)
     if key.kind == "counts":
         if isinstance(value, list) and len(value) == 2:
             return [_check_value(Key("int", None, ""), v, where) for v in value]
         if isinstance(value, list):
-            raise ScenarioError(f"{where} must be an integer or a list [nx, ny], got {value!r}")
+            raise ScenarioError(
+                f"{where} must be an integer or a list [nx, ny], got {_shown(value)}"
+            )
         return _check_value(Key("int", None, ""), value, where)
     if key.kind == "mask":
         if value is None:
@@ -136,8 +146,14 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         if not isinstance(value, list) or not all(
             isinstance(t, int | float) and not isinstance(t, bool) for t in value
         ):
-            raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
-        return [float(t) for t in value]
+            raise ScenarioError(f"{where} must be a list of numbers, got {_shown(value)}")
+        if len(value) > _MAX_FRAMES + 1:
+            raise ScenarioError(f"{where} lists {len(value)} times; at most {_MAX_FRAMES + 1}")
+        times = [float(t) for t in value]
+        for k, t in enumerate(times):
+            if not math.isfinite(t):
+                raise ScenarioError(f"{where} must hold finite numbers, got {t} at position {k}")
+        return times
     raise AssertionError(key.kind)
 
 
@@ -208,6 +224,7 @@ class Source:
         else:
             self._fixed = _load_field(spec, grid, base_dir, where)
         _check_field(self._fixed, grid, where, "f")
+        _check_pour(self._fixed, grid, where)
         self._fixed.flags.writeable = False
 
     @property
@@ -229,7 +246,20 @@ class Source:
         assert self._text is not None
         values = _evaluate(self._text, self._grid, f"{self._where} at t={t:g}", {"t": t})
         _check_field(values, self._grid, f"{self._where} at t={t:g}", "f")
+        _check_pour(values, self._grid, f"{self._where} at t={t:g}")
         return values
+
+
+def _check_pour(values: np.ndarray, grid: Grid, where: str) -> None:
+    """The matter a source pours per unit time must be a finite number (its sum over the
+    table's nodes can overflow where every value is finite)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(np.sum(values)) * grid.cell_measure
+    if not math.isfinite(total):
+        raise ScenarioError(
+            f"{where}: f pours more matter per unit time than a float can hold "
+            f"(its integral over the table overflows; largest value {float(values.max()):.6g})"
+        )
 
 
 def _looks_like_path(spec: str) -> bool:
@@ -249,34 +279,9 @@ def _load_field(spec: Any, grid: Grid, base_dir: Path, where: str) -> np.ndarray
     path = Path(spec)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.exists():
-        raise ScenarioError(f"{where}: file {str(path)!r} not found")
     if path.suffix.lower() == ".npy":
-        try:
-            values = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(f"{where}: cannot read {str(path)!r} ({exc})") from None
-    else:
-        import xarray as xr
-
-        name = where.rsplit(" ", 1)[-1]
-        try:
-            with xr.open_dataset(path) as ds:
-                if name not in ds:
-                    raise ScenarioError(f"{where}: {str(path)!r} has no variable {name!r}")
-                da = ds[name]
-                if "time" in da.dims:
-                    da = da.isel(time=-1)
-                values = da.values
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(f"{where}: cannot read {str(path)!r} ({exc})") from None
-    values = np.asarray(values, dtype=np.float64)
-    if values.shape != grid.shape:
-        raise ScenarioError(
-            f"{where}: {str(path)!r} holds {values.size} values of shape {values.shape}, "
-            f"the grid needs {grid.shape} (n + 1 nodes)"
-        )
-    return values.copy()
+        return inputs.load_npy(path, where, grid.shape)
+    return inputs.load_nc_field(path, where, where.rsplit(" ", 1)[-1], grid.shape)
 
 
 def _check_field(values: np.ndarray, grid: Grid, where: str, name: str) -> None:
@@ -357,28 +362,10 @@ def _read_mask(spec: Any, grid: Grid2D, base_dir: Path, where: str) -> np.ndarra
     path = Path(text)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.exists():
-        raise ScenarioError(f"{where}: file {str(path)!r} not found")
-    try:
-        if path.suffix.lower() == ".npy":
-            values = np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
-        else:
-            import matplotlib.image as mpimg
-
-            image = np.asarray(mpimg.imread(path), dtype=np.float64)
-            gray = image[..., :3].mean(axis=-1) if image.ndim == 3 else image
-            gray = gray[::-1]  # the image's top row is the largest y
-            rows = np.rint(np.linspace(0, gray.shape[0] - 1, grid.shape[0])).astype(int)
-            cols = np.rint(np.linspace(0, gray.shape[1] - 1, grid.shape[1])).astype(int)
-            values = (gray[np.ix_(rows, cols)] >= 0.5).astype(np.float64)
-    except (OSError, ValueError, SyntaxError) as exc:
-        raise ScenarioError(f"{where}: cannot read {str(path)!r} ({exc})") from None
-    if values.shape != grid.shape:
-        raise ScenarioError(
-            f"{where}: {str(path)!r} has shape {values.shape}, the grid needs {grid.shape} "
-            "(ny + 1 rows, nx + 1 columns; a .png mask is resampled)"
-        )
-    return values != 0.0
+    if path.suffix.lower() == ".npy":
+        hint = "ny + 1 rows, nx + 1 columns; a .png mask is resampled"
+        return inputs.load_npy(path, where, grid.shape, hint) != 0.0
+    return inputs.load_png_mask(path, where, grid.shape)
 
 
 def _check_slopes(u: np.ndarray, grid: Grid, alpha: float, where: str) -> None:
@@ -397,16 +384,21 @@ def _check_slopes(u: np.ndarray, grid: Grid, alpha: float, where: str) -> None:
 
 def read_toml(path: Path, what: str) -> tuple[str, dict[str, Any]]:
     """The text and the parsed contents of a TOML file; one-line errors name the file."""
+    if not path.exists() and not path.is_symlink():
+        raise ScenarioError(f"{path}: {what} file not found")
+    text = inputs.read_text(path, str(path), what)
+    return text, parse_toml(text, str(path))
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """Parsed TOML text; invalid or too deeply nested text is one line naming ``where``."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: {what} file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read {what} file ({exc})") from None
-    try:
-        return text, tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML ({exc})") from None
+        raise ScenarioError(f"{where}: invalid TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: invalid TOML (arrays or tables nested too deeply to "
+                            "read)") from None
 
 
 @dataclass(frozen=True)
@@ -459,11 +451,7 @@ class Scenario:
     def from_text(cls, text: str, *, name: str = "scenario", base_dir: str | Path | None = None
                   ) -> Scenario:
         """Parse and validate TOML text."""
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{name}: invalid TOML ({exc})") from None
-        return cls.from_dict(data, name=name, base_dir=base_dir)
+        return cls.from_dict(parse_toml(text, name), name=name, base_dir=base_dir)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
@@ -544,9 +532,11 @@ class Scenario:
                         f"{where} {key} is for 2-D tables: give length = [Lx, Ly] and n = [nx, ny]"
                     )
             try:
-                return Grid1D(length=g["length"], n=g["n"])
+                line = Grid1D(length=g["length"], n=g["n"])
             except ScenarioError as exc:
                 raise ScenarioError(f"{self.origin}: {exc}") from None
+            self._check_size(line.n + 1)
+            return line
         if not all(two):
             raise ScenarioError(
                 f"{where}: a 2-D table needs both length = [Lx, Ly] and n = [nx, ny], got "
@@ -558,6 +548,7 @@ class Scenario:
             plain = Grid2D(lx, ly, nx, ny)
         except ScenarioError as exc:
             raise ScenarioError(f"{self.origin}: {exc}") from None
+        self._check_size((nx + 1) * (ny + 1))
         table = None
         if g["table"] is not None:
             table = _read_mask(g["table"], plain, self.base_dir, f"{where} table")
@@ -571,6 +562,23 @@ class Scenario:
         if not grid.active.any():
             raise ScenarioError(f"{where}: no node is on the table (check table and walls)")
         return grid
+
+    @property
+    def grid_label(self) -> str:
+        """Where the grid's size is given, for messages: ``"pile.toml [grid] n = 10**8"``."""
+        n = self.data["grid"]["n"]
+        given = (f"[{', '.join(limits.count_text(k) for k in n)}]" if isinstance(n, list)
+                 else limits.count_text(n))
+        return f"{self.origin} [grid] n = {given}"
+
+    def _check_size(self, nodes: int) -> None:
+        """Refuse a grid whose run cannot fit in memory, before anything is allocated; announce
+        a large one (:func:`grainflow.limits.notify`)."""
+        what = self.grid_label
+        limits.check_run(nodes, what)
+        if nodes >= limits.LARGE_NODES:
+            limits.notify(f"{what}: {nodes:.3g} nodes, {limits.size_text(8 * nodes)} per "
+                          "layer; setting up the initial data takes a while")
 
     @property
     def run(self) -> RunSpec:
@@ -589,8 +597,9 @@ class Scenario:
         else:
             every = r["save_every"] if r["save_every"] is not None else t_end / 10
             count = math.floor(t_end / every * (1 + 1e-12))
-            if count > 100_000:
-                raise ScenarioError(f"{where} save_every={every:g} gives {count} frames")
+            if count > _MAX_FRAMES:
+                raise ScenarioError(f"{where} save_every={every:g} gives {count} frames; at most "
+                                    f"{_MAX_FRAMES}")
             times = every * np.arange(count + 1)
             if t_end - times[-1] > 1e-12 * t_end:
                 times = np.append(times, t_end)
@@ -598,6 +607,9 @@ class Scenario:
             raise ScenarioError(f"{where} cfl must lie in (0, 1], got {r['cfl']:g}")
         if r["max_steps"] is not None and r["max_steps"] < 1:
             raise ScenarioError(f"{where} max_steps must be >= 1, got {r['max_steps']}")
+        if r["dt"] is not None and t_end + r["dt"] <= t_end:
+            raise ScenarioError(f"{where} dt={r['dt']:g} is below the round-off of "
+                                f"t_end={t_end:g}: steps of it could never reach the end")
         return RunSpec(
             t_end=t_end,
             save_times=tuple(float(t) for t in times),
@@ -622,6 +634,13 @@ class Scenario:
             _check_edges(values, grid, where, name)
             layers.append(values)
         _check_slopes(layers[0], grid, self.params.alpha, f"{self.origin} [initial] u")
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = float(np.sum(layers[0]) + np.sum(layers[1])) * grid.cell_measure
+        if not math.isfinite(total):
+            raise ScenarioError(
+                f"{self.origin} [initial]: u + v hold more matter than a float can hold "
+                f"(their integral over the table overflows; largest v {float(layers[1].max()):.6g})"
+            )
         return layers[0], layers[1]
 
     def source(self) -> Source:
