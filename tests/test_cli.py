@@ -212,3 +212,32 @@ def test_resume_without_a_checkpoint_says_it_starts_a_new_run(pile: Path, tmp_pa
     again = CliRunner().invoke(main, ["run", str(pile), "-q", "-o", str(store), "--resume"])
     assert again.exit_code == 0, again.output
     assert "holds a finished run" in again.stderr and "nothing to resume" in again.stderr
+
+
+def test_compiling_is_announced_only_when_it_takes_long() -> None:
+    import time
+
+    from grainflow.warmup import announcing
+
+    said: list[str] = []
+    with announcing(said.append, after=0.05):
+        time.sleep(0.3)
+    assert said[0] == "compiling kernels (once per machine) ..."
+    assert said[1].startswith("compiled in ") and len(said) == 2
+    quick: list[str] = []
+    with announcing(quick.append, after=5.0):
+        pass
+    assert quick == []
+
+
+def test_warm_up_runs_the_scenarios_model_on_a_tiny_table() -> None:
+    from grainflow.scenario import Scenario
+    from grainflow.warmup import tiny, warm
+
+    sc = tiny("discrete-conservative", 2, "timed", 16)
+    assert sc.grid.shape == (9, 9) and sc.params.directions == 16
+    assert sc.source().time_dependent and sc.run.max_steps == 2
+    from grainflow.examples import example_path
+
+    cone = Scenario.from_toml(example_path("cone"))
+    assert warm(cone) >= 0.0

@@ -539,7 +539,7 @@ def test_no_frame_with_a_non_finite_number_is_written(tmp_path: Path,
     calls = [0]
 
     def overflowing(grid: object, u: np.ndarray, v: np.ndarray) -> dict[str, float]:
-        calls[0] += 1
+        calls[0] += u.size > 9  # not the frames of the warm-up on its tiny table
         d = real(grid, u, v)
         if calls[0] == 3:
             d["mass"] = float("inf")

@@ -229,6 +229,10 @@ def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
         threads.apply(math.prod(scenario.grid.shape))
     except ValueError as exc:
         _fail(str(exc))
+    from grainflow.warmup import announcing, warm
+
+    with announcing(lambda line: None if quiet else click.echo(line, err=True)):
+        warm(scenario)
     progress = _Progress(scenario.run.t_end, quiet, label)
     try:
         ds = simulate(scenario, on_frame=progress.frame, on_progress=progress.step, out=out,
@@ -677,6 +681,26 @@ def _run_study(fn: Any, *args: Any, **kwargs: Any) -> Any:
         _fail(str(exc))
     except SimulationError as exc:
         _fail(str(exc), code=_exit_code(exc))
+
+
+@main.command("compile")
+@click.option("--all", "every", is_flag=True,
+              help="Also the 2-D discrete models' stencils of 8 and 16 directions.")
+def compile_(every: bool) -> None:
+    """Compile the kernels of every model ahead of time (once per machine).
+
+    Runs every model for two steps on a tiny 1-D and 2-D table, with no source, a fixed one and
+    one that changes in time; the compiled kernels go to the per-user cache (printed), where
+    every later run loads them.
+    """
+    from grainflow.kernels import cache_dir
+    from grainflow.warmup import warm_all
+
+    def case(label: str, seconds: float) -> None:
+        click.echo(f"  {label}: {seconds:.1f} s")
+
+    total = warm_all(every_stencil=every, on_case=case)
+    click.echo(f"compiled (or loaded) the kernels in {total:.1f} s; cache: {cache_dir()}")
 
 
 @main.command()
