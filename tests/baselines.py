@@ -1,0 +1,75 @@
+"""Whole runs whose arrays are kept bit for bit (``tests/data/baselines.npz``).
+
+A change that is meant to make the code faster or tidier must not change a single bit of what
+a run computes. :data:`CASES` are small runs of the shipped examples with every model, in 1-D
+and 2-D, with and without a source (one that depends on time too), with 4 and 16 directions;
+``python tests/baselines.py`` records their frames, and ``tests/test_baselines.py`` runs them
+again and compares. Record them again only when a change is meant to change results, and say
+so in its commit.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DATA = Path(__file__).parent / "data" / "baselines.npz"
+
+_1D = {"grid.n": 50}
+_2D = {"grid.n": [20, 20]}
+
+#: ``(example, overrides)`` of every recorded run.
+CASES: list[tuple[str, dict[str, Any]]] = [
+    *[("example-7.1", {**_1D, "model.name": m})
+      for m in ("discrete", "discrete-conservative", "hk", "modified", "bcre")],
+    *[("conveyor", {**_1D, "run.t_end": 2.0, "model.name": m})
+      for m in ("discrete", "discrete-conservative", "hk", "modified")],
+    ("geyser-cavity", {**_1D, "model.name": "discrete-conservative"}),
+    *[("crater", {**_2D, "run.t_end": 1.5, "model.name": m})
+      for m in ("discrete", "discrete-conservative", "hk", "modified")],
+    *[("cone", {**_2D, "run.t_end": 1.0, "model.name": m})
+      for m in ("discrete", "discrete-conservative")],
+    ("diamond", {**_2D, "run.t_end": 1.0}),
+    ("wall", {**_2D, "run.t_end": 1.0}),
+]
+
+_FIELDS = ("u", "v", "mass", "inflow", "outflow", "max_slope", "steps")
+
+
+def key(example: str, overrides: dict[str, Any]) -> str:
+    """The name of a case in the archive."""
+    parts = [example] + [f"{k}={v}" for k, v in sorted(overrides.items()) if k != "grid.n"]
+    return "|".join(parts)
+
+
+def run_case(example: str, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The recorded arrays of one case: the frames, the ledger, the step counts."""
+    from grainflow.examples import example_path
+    from grainflow.scenario import Scenario
+    from grainflow.simulation import simulate
+
+    sc = Scenario.from_toml(example_path(example)).with_overrides(overrides)
+    ds = simulate(sc)
+    out = {name: np.asarray(ds[name].values) for name in _FIELDS}
+    out["time"] = np.asarray(ds["time"].values)
+    out["rejected"] = np.asarray(int(ds.attrs["rejected_steps"]))
+    return out
+
+
+def record() -> None:
+    """Run every case and write the archive."""
+    arrays = {}
+    for example, overrides in CASES:
+        for name, value in run_case(example, overrides).items():
+            arrays[f"{key(example, overrides)}/{name}"] = value
+    DATA.parent.mkdir(exist_ok=True)
+    np.savez_compressed(DATA, **arrays)
+    print(f"wrote {DATA} ({DATA.stat().st_size / 1e6:.2f} MB, {len(CASES)} runs)")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).parent))
+    record()
