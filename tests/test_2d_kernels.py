@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
-from grainflow.kernels import checks
+from grainflow.kernels import checks, stencil_codegen
 from grainflow.kernels.stencil import DIRECTIONS, open_directions, stencil
 from grainflow.models import discrete, discrete_conservative
 from grainflow.models.base import Params
@@ -228,9 +228,9 @@ def test_stencil_step_keeps_section_5_and_the_ledger(cls, count, seed) -> None:
     u1, v1 = np.empty_like(u), np.empty_like(v)
     outflow = model.step(u, v, f, dt, u1, v1, bound)
     info = np.zeros(6)
-    s = model.stencil
-    code = checks.check_stencil(u, v, u1, v1, grid.dx, p.alpha, bound, 1e-12, 15, info,
-                                grid.kinds, model.open_directions, s.dk, s.di, s.h)
+    code = stencil_codegen.load(count).check_stencil(
+        u, v, u1, v1, grid.dx, p.alpha, bound, 1e-12, 15, info, grid.kinds,
+        model.open_directions)
     assert code == checks.OK, checks.MESSAGES.get(code)
     if cls.conservative:
         change = grid.integrate(u1 + v1) - grid.integrate(u + v)

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from grainflow.kernels import checks, ssp1d
+from grainflow.kernels import checks, ssp1d, stencil_codegen
 from grainflow.kernels.stages import ssp_stage
 from grainflow.scenario import Source
 
@@ -162,10 +162,9 @@ def step_check(model: object, state: RunState, source: Source, grid: object) -> 
     if state.u.ndim == 1:
         check = checks.check_1d
     elif getattr(model, "stencil", None) is not None and model.stencil.count > 4:  # type: ignore
-        st = model.stencil  # type: ignore[attr-defined]
+        kernels = stencil_codegen.load(model.stencil.count)  # type: ignore[attr-defined]
         check = functools.partial(
-            checks.check_stencil, kinds=grid.kinds, opn=model.open_directions,  # type: ignore
-            dk=st.dk, di=st.di, h=st.h)
+            kernels.check_stencil, kinds=grid.kinds, opn=model.open_directions)  # type: ignore
     else:  # the check must know the table's walls: no slope is taken toward one
         check = functools.partial(checks.check_2d, kinds=grid.kinds)  # type: ignore[attr-defined]
     return StepCheck(check, enforce, 1e-12 * scale, 1e-14 * scale)

@@ -25,7 +25,6 @@ __all__ = [
     "check_1d",
     "check_2d",
     "check_2d_kernel",
-    "check_stencil",
 ]
 
 OK, NONFINITE, NEGATIVE, U_DECREASED, SLOPE, MAX_HEIGHT = 0, 1, 2, 3, 4, 5
@@ -226,113 +225,6 @@ def check_2d_kernel(
         k, i = first_bad // nx, first_bad % nx
         code, value = _node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
                                enforce, dx)
-        where = first_bad
-    info[0] = where
-    info[1] = value
-    info[2] = du_max
-    info[3] = dv_max
-    info[4] = top
-    info[5] = vmax
-    return code
-
-
-@njit(cache=True, inline="always")
-def _node_stencil(
-    u: np.ndarray, u_new: np.ndarray, v_new: np.ndarray, kinds: np.ndarray, opn: np.ndarray,
-    dk: np.ndarray, di: np.ndarray, h: np.ndarray, k: int, i: int, slope_bound: float,
-    max_bound: float, tol: float, enforce: int, dx: float,
-) -> tuple[int, float]:
-    """:func:`_node_2d` with the slope bound along every open direction of a stencil."""
-    un = u_new[k, i]
-    vn = v_new[k, i]
-    if vn < 0.0 and vn >= -tol:
-        vn = 0.0
-    if enforce & ENFORCE_NONNEG and (un < -tol or vn < -tol):
-        return NEGATIVE, min(un, vn)
-    if enforce & ENFORCE_MONOTONE and un < u[k, i] - tol:
-        return U_DECREASED, un - u[k, i]
-    if enforce & ENFORCE_MAX and un + vn > max_bound + tol:
-        return MAX_HEIGHT, un + vn
-    if enforce & ENFORCE_SLOPE:
-        m = opn[k, i]
-        half = dk.shape[0] // 2
-        for d in range(dk.shape[0]):
-            if not (m >> d) & 1:
-                continue
-            kk, ii = k + dk[d], i + di[d]
-            if d >= half and kinds[kk, ii] == ACTIVE:
-                continue  # the pair is checked from its other end, along the forward direction
-            diff = abs(un - u_new[kk, ii])
-            if diff > slope_bound * h[d] + tol:
-                return SLOPE, diff / (h[d] * dx)
-    return OK, 0.0
-
-
-@njit(cache=True, parallel=True)
-def check_stencil(
-    u: np.ndarray,
-    v: np.ndarray,
-    u_new: np.ndarray,
-    v_new: np.ndarray,
-    dx: float,
-    alpha: float,
-    max_bound: float,
-    tol: float,
-    enforce: int,
-    info: np.ndarray,
-    kinds: np.ndarray,
-    opn: np.ndarray,
-    dk: np.ndarray,
-    di: np.ndarray,
-    h: np.ndarray,
-) -> int:
-    """:func:`check_2d` on a stencil of 8 or 16 directions: the slope bound (8.4) along each.
-
-    Every pair of nodes that the stencil joins (``opn``, :mod:`grainflow.kernels.stencil`) is
-    checked once: ``|u_a - u_b| <= alpha*h*dx`` for a segment of length ``h*dx``. Sinks and
-    walls hold nothing, so only nodes on the table are checked for the other properties.
-    """
-    ny, nx = u.shape
-    size = ny * nx
-    slope_bound = alpha * (1.0 + 1e-9) * dx
-    du_max = 0.0
-    dv_max = 0.0
-    top = 0.0
-    vmax = 0.0
-    first_nonfinite = size
-    first_bad = size
-    for k in prange(ny):
-        for i in range(nx):
-            un = u_new[k, i]
-            vn = v_new[k, i]
-            if not (np.isfinite(un) and np.isfinite(vn)):
-                first_nonfinite = min(first_nonfinite, k * nx + i)
-                continue
-            if vn < 0.0 and vn >= -tol:
-                vn = 0.0
-                v_new[k, i] = 0.0
-            du_max = max(du_max, abs(un - u[k, i]))
-            dv_max = max(dv_max, abs(vn - v[k, i]))
-            top = max(top, un + vn)
-            vmax = max(vmax, vn)
-            if kinds[k, i] != ACTIVE:
-                continue
-            code, _value = _node_stencil(u, u_new, v_new, kinds, opn, dk, di, h, k, i,
-                                         slope_bound, max_bound, tol, enforce, dx)
-            if code != OK:
-                first_bad = min(first_bad, k * nx + i)
-    if first_nonfinite < size:
-        k, i = first_nonfinite // nx, first_nonfinite % nx
-        info[0] = first_nonfinite
-        info[1] = u_new[k, i] if not np.isfinite(u_new[k, i]) else v_new[k, i]
-        return NONFINITE
-    code = OK
-    where = -1
-    value = 0.0
-    if first_bad < size:
-        k, i = first_bad // nx, first_bad % nx
-        code, value = _node_stencil(u, u_new, v_new, kinds, opn, dk, di, h, k, i, slope_bound,
-                                    max_bound, tol, enforce, dx)
         where = first_bad
     info[0] = where
     info[1] = value

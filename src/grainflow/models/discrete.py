@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from grainflow.grids import ACTIVE, SINK, WALL, Grid
-from grainflow.kernels import advective2d, discrete1d, discrete2d, rates
+from grainflow.kernels import discrete1d, discrete2d, rates, stencil_codegen
 from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
 
@@ -68,12 +68,11 @@ def transport_rate(
     conservative = model.conservative
     st = getattr(model, "stencil", None)
     if u.ndim == 2 and st is not None and st.count > 4 and not conservative:
-        kinds, opn = model._kinds, model.open_directions
+        kinds, opn, kernels = model._kinds, model.open_directions, model.kernels
         for est, t in ((ua, 0.0), (ub, dt)):
-            advective2d.deposit(u, v, kinds, opn, st.dk, st.di, st.h, t, dx, alpha, gamma, eps,
-                                est, vs)
-        return float(advective2d.rate_paper(ua, ub, v, kinds, opn, st.dk, st.di, st.h, dx,
-                                            alpha, rows, *model._shares))  # type: ignore[union-attr]
+            kernels.deposit(u, v, kinds, opn, t, dx, alpha, gamma, eps, est, vs)
+        return float(kernels.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows,
+                                        *model._shares))  # type: ignore[union-attr]
     if u.ndim == 2:
         kinds = model._kinds
         discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
@@ -136,7 +135,8 @@ class PaperDiscrete:
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
             self.stencil = stencil(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
-            if self.stencil.count > 4:  # the splitting coefficients of two layers
+            if self.stencil.count > 4:  # its kernels, the splitting coefficients of two layers
+                self.kernels = stencil_codegen.load(params.directions)
                 self._shares = (np.zeros(grid.shape, np.uint32), np.zeros(grid.shape),
                                 np.zeros(grid.shape, np.uint32), np.zeros(grid.shape))
         # the stable step's two estimates of the new standing layer; its v* is the step's
@@ -167,12 +167,10 @@ class PaperDiscrete:
         """
         p = self.params
         if u.ndim == 2 and self.stencil.count > 4:
-            st = self.stencil
             return float(
-                advective2d.step_paper(
-                    u, v, f, self._kinds, self.open_directions, st.dk, st.di, st.h, dt,
-                    self.grid.dx, p.alpha, p.beta, p.gamma, u_out, v_out, self._vs, self._rows,
-                    *self._shares[:2],
+                self.kernels.step_paper(
+                    u, v, f, self._kinds, self.open_directions, dt, self.grid.dx, p.alpha,
+                    p.beta, p.gamma, u_out, v_out, self._vs, self._rows, *self._shares[:2],
                 )
             )
         if u.ndim == 2:

@@ -39,8 +39,9 @@ from typing import ClassVar
 import numpy as np
 
 from grainflow.grids import ACTIVE, SINK, WALL, Grid
-from grainflow.kernels import conservative2d, discrete1d
+from grainflow.kernels import discrete1d, stencil_codegen
 from grainflow.kernels.stencil import open_directions, stencil
+from grainflow.kernels.stencil_templates import LIMITER_SWEEPS
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
 from grainflow.models.discrete import (
     discrete_stable_step,
@@ -68,6 +69,7 @@ class ConservativeDiscrete:
         if grid.ndim == 2:  # Section 8: one signed flux per segment of the stencil, per-row outflow
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
             self.stencil = stencil(params.directions)
+            self.kernels = stencil_codegen.load(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
             self._edges = np.zeros((self.stencil.half, *grid.shape))
             self._rows = np.zeros(grid.shape[0])
@@ -97,12 +99,10 @@ class ConservativeDiscrete:
         """
         p = self.params
         if u.ndim == 2:
-            st = self.stencil
             return float(
-                conservative2d.step_conservative(
-                    u, v, f, self._kinds, self.open_directions, st.dk, st.di, st.h, dt,
-                    self.grid.dx, p.alpha, p.beta, p.gamma, bound, u_out, v_out, self._vs,
-                    self._edges, self._rows,
+                self.kernels.step_conservative(
+                    u, v, f, self._kinds, self.open_directions, dt, self.grid.dx, p.alpha,
+                    p.beta, p.gamma, bound, u_out, v_out, self._vs, self._edges, self._rows,
                 )
             )
         q_l, q_r = self._q
@@ -199,7 +199,7 @@ def reference_step_2d(
         return np.stack([shifted(q[(d + st.half) % st.count], dks[d], dis[d])
                          for d in range(st.count)]) * opn
 
-    for _ in range(conservative2d.LIMITER_SWEEPS if bound < np.inf else 0):
+    for _ in range(LIMITER_SWEEPS if bound < np.inf else 0):
         ins = inflows()
         inflow = ins.sum(axis=0)
         after = u_new + vs - q.sum(axis=0) + inflow

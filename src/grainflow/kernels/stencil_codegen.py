@@ -1,0 +1,134 @@
+"""The 2-D stencil kernels, written out for each stencil before numba compiles them.
+
+A loop over the directions of a stencil, whose offsets sit in arrays, is several times slower
+than the same loop written out with the offsets as constants (measured: 14 ms against 1.3 ms
+for the steepest drop over four directions on 1024^2 nodes; the compiler unrolls neither for
+16 directions). So each kernel is a template (:mod:`grainflow.kernels.stencil_templates`), and
+:func:`load` writes it out for one stencil — every line that begins with ``@d`` once per
+direction, every line that begins with ``@f`` once per forward direction, with the direction's
+constants in place of the names in braces — into a module of its own in the per-user cache
+folder, which it then imports (numba caches the compiled kernels beside it, as for any module).
+The arithmetic is that of the templates, operation for operation, whatever the stencil.
+
+Names a ``@d`` line may use: ``{d}`` its index, ``{bit}`` its bit in the masks of open
+directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}`` and
+``{backbit}`` the opposite direction, and ``{edge}``, ``{ek}``, ``{ei}``, ``{sign}`` where the
+signed flux along it is kept (``edges[edge, k + ek, i + ei]``, negated for a backward
+direction), ``{is_back}`` whether it is a backward one. A ``@f`` line may use ``{e}`` (the
+forward direction), ``{bit}``, ``{backbit}``, ``{dk}`` and ``{di}``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+from types import ModuleType
+
+from grainflow.kernels.stencil import stencil
+
+__all__ = ["expand", "load", "module_source"]
+
+_HEADER = '''"""Kernels of the {count}-direction stencil, written out by
+grainflow.kernels.stencil_codegen (do not edit: regenerated from its templates)."""
+
+import numpy as np
+from numba import njit, prange
+
+from grainflow.kernels.checks import (
+    ENFORCE_MAX, ENFORCE_MONOTONE, ENFORCE_NONNEG, ENFORCE_SLOPE, MAX_HEIGHT, NEGATIVE,
+    NONFINITE, OK, SLOPE, U_DECREASED,
+)
+
+ACTIVE, SINK = {active}, {sink}
+LIMITER_SWEEPS = {sweeps}
+'''
+
+
+def _directions(count: int) -> list[dict[str, str]]:
+    st = stencil(count)
+    out = []
+    for d in range(count):
+        back = (d + st.half) % count
+        forward = d < st.half
+        out.append({
+            "d": str(d), "bit": str(1 << d), "dk": str(int(st.dk[d])), "di": str(int(st.di[d])),
+            "h": repr(float(st.h[d])), "back": str(back), "backbit": str(1 << back),
+            "edge": str(d if forward else d - st.half),
+            "ek": "0" if forward else str(int(st.dk[d])),
+            "ei": "0" if forward else str(int(st.di[d])),
+            "sign": "" if forward else "-",
+            "is_back": "False" if forward else "True",
+        })
+    return out
+
+
+def expand(template: str, count: int) -> str:
+    """``template`` with its ``@d`` and ``@f`` lines written out for the stencil of ``count``."""
+    dirs = _directions(count)
+    half = count // 2
+    forward = [{"e": str(e), "bit": str(1 << e), "backbit": str(1 << (e + half)),
+                "dk": dirs[e]["dk"], "di": dirs[e]["di"]} for e in range(half)]
+    lines = template.splitlines()
+    out: list[str] = []
+    k = 0
+    while k < len(lines):
+        stripped = lines[k].lstrip()
+        tag = stripped[:3]
+        if tag not in ("@d ", "@f "):
+            out.append(lines[k])
+            k += 1
+            continue
+        block = []
+        while k < len(lines) and lines[k].lstrip()[:3] == tag:
+            line = lines[k]
+            indent = line[: len(line) - len(line.lstrip())]
+            block.append(indent + line.lstrip()[3:])
+            k += 1
+        for values in (dirs if tag == "@d " else forward):
+            out.extend(line.format(**values) for line in block)
+    return "\n".join(out) + "\n"
+
+
+def module_source(count: int) -> str:
+    """The source of the kernels of the stencil of ``count`` directions."""
+    from grainflow.kernels import stencil_templates as t
+    from grainflow.kernels.constants import ACTIVE, SINK
+
+    head = _HEADER.format(count=count, active=ACTIVE, sink=SINK, sweeps=t.LIMITER_SWEEPS)
+    return head + "\n\n" + "\n\n".join(expand(body, count) for body in t.TEMPLATES)
+
+
+_LOADED: dict[int, ModuleType] = {}
+
+
+def load(count: int) -> ModuleType:
+    """The kernels of the stencil of ``count`` directions, written out and imported once."""
+    if count in _LOADED:
+        return _LOADED[count]
+    from grainflow.kernels import cache_dir
+
+    text = module_source(count)
+    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+    folder = cache_dir().parent / "kernels"
+    path = folder / f"stencil{count}_{digest}.py"
+    if not path.exists() or path.read_text() != text:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)  # atomic: two runs at once write the same text
+    name = f"grainflow_stencil{count}_{digest}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    _LOADED[count] = module
+    return module
+
+
+def path_of(count: int) -> Path:
+    """Where :func:`load` keeps the module of the stencil of ``count`` directions."""
+    return Path(load(count).__file__ or "")

@@ -1,0 +1,388 @@
+"""Templates of the 2-D stencil kernels, written out per stencil by
+:mod:`grainflow.kernels.stencil_codegen`.
+
+Each template is the source of compiled functions. Lines that begin with ``@d`` are written out
+once per direction of the stencil, lines that begin with ``@f`` once per forward direction; the
+rest is taken as it is.
+
+Notation. Arrays are indexed ``[k, i]``; ``kinds`` marks sinks, active nodes and walls
+(:mod:`grainflow.kernels.constants`), ``opn`` the open directions of every active node as bits
+(:mod:`grainflow.kernels.stencil`). For a direction ``d`` of length ``h_d*dx`` the *reduced
+drop* is ``g_d = (u - u_nb)/h_d``, so the slope is ``g_d/dx``; a neighbour is lower when ``g_d``
+exceeds ``eps = TIE_RTOL*alpha*dx``. With the four axis directions everything reduces to
+Section 8.
+
+- The mass-conserving variant (``deposit_rate``, ``step_conservative``): every node deposits
+  ``gamma*dt*(alpha - s)*v`` (``s`` the steepest slope, 0 with no lower neighbour) and sends
+  ``q_d = dt*beta*r_d*min(g_d, alpha*dx)*v*/(h_d*dx**2)`` toward each steepest lower direction,
+  ``r_d = 1/m`` among the ``m`` within ``eps`` of the largest ``g_d``. Matter crosses a segment
+  only from its higher end to its lower one, so one signed number per segment holds it:
+  ``edges[e, k, i]`` is what goes from ``(k, i)`` along the forward direction ``e`` (negative:
+  the other way). Without a source the inflow limiter scales all inflows of a node about to
+  rise above ``bound`` by one factor, in Jacobi sweeps (the factors kept in ``v_new``
+  meanwhile); ``step_conservative`` returns the outflow, or ``-1.0`` if the limiter did not
+  settle in ``LIMITER_SWEEPS`` sweeps.
+- The paper's model (``deposit``, ``shares``, ``step_paper``, ``rate_paper``): (8.1) with the
+  full conversion of a flat node or cavity capped at ``min_d (u_d + alpha*h_d*dx)``; the
+  splitting coefficients of every node as the bits of its steepest lower directions and
+  ``1/m``; (8.2) ``v <- v* + dt*beta*sum_d r_d*(rise_d/(h_d*dx))*(v*_d - v*)/(h_d*dx)`` over
+  the higher neighbours in the new layer, ``v <- 0`` at a peak, ``v*`` kept on a flat; and the
+  transport rate of the state for the step bound, on the two estimates of the new layer
+  (:mod:`grainflow.kernels.rates`).
+- ``check_stencil``: the stepper's check of a tentative step (:mod:`grainflow.kernels.checks`)
+  with the slope bound along every direction, each pair of nodes once.
+
+Every pass is a loop over rows in parallel; a pass only reads what earlier passes wrote and
+every entry has one writer, so the results do not depend on the threads. No kernel allocates.
+"""
+
+from __future__ import annotations
+
+__all__ = ["LIMITER_SWEEPS", "TEMPLATES"]
+
+#: Sweeps of the conservative variant's inflow limiter before a step is declared invalid.
+LIMITER_SWEEPS = 64
+
+_CONSERVATIVE = '''
+@njit(cache=True, parallel=True)
+def deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
+    """(8.1) at a finite rate: gamma*dt*(alpha - s)*v, s = 0 with no lower neighbour."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                u_new[k, i] = u[k, i]
+                vs[k, i] = 0.0
+                continue
+            m = opn[k, i]
+            c = u[k, i]
+            top = -np.inf
+            @d if m & {bit}:
+            @d     top = max(top, (c - u[k + {dk}, i + {di}]) / {h})
+            slope = min(top / dx, alpha) if top > eps else 0.0
+            du = gamma * dt * (alpha - slope) * v[k, i]
+            u_new[k, i] = u[k, i] + du
+            vs[k, i] = v[k, i] - du
+
+
+@njit(cache=True, inline="always")
+def _in_out(edges, m, k, i):
+    """(inflow, outflow) of node (k, i) over its open segments."""
+    inflow = 0.0
+    out = 0.0
+    @f if m & {bit}:
+    @f     q = edges[{e}, k, i]
+    @f     out += max(q, 0.0)
+    @f     inflow += max(-q, 0.0)
+    @f if m & {backbit}:
+    @f     q = edges[{e}, k - {dk}, i - {di}]
+    @f     inflow += max(q, 0.0)
+    @f     out += max(-q, 0.0)
+    return inflow, out
+
+
+@njit(cache=True, parallel=True)
+def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_new, v_new,
+                      vs, edges, row_out):
+    """One step of the mass-conserving variant; the outflow, or -1.0 if the limiter fails."""
+    ny, nx = u.shape
+    half = edges.shape[0]
+    eps = 1e-9 * alpha * dx
+    deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs)
+    c = dt * beta / (dx * dx)
+    cap = alpha * dx
+    for k in prange(ny):
+        for e in range(half):
+            for i in range(nx):
+                edges[e, k, i] = 0.0
+    for k in prange(ny):
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                continue
+            m = opn[k, i]
+            uc = u_new[k, i]
+            @d g{d} = (uc - u_new[k + {dk}, i + {di}]) / {h} if m & {bit} else -np.inf
+            top = -np.inf
+            @d top = max(top, g{d})
+            if top <= eps:
+                continue
+            cut = top - eps
+            steep = 0
+            @d if g{d} > eps and g{d} >= cut:
+            @d     steep += 1
+            base = c * vs[k, i] / steep
+            @d if g{d} > eps and g{d} >= cut:
+            @d     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) / {h})
+    if bound < np.inf:
+        slack = 1e-14 * bound
+        settled = False
+        for _sweep in range(LIMITER_SWEEPS):
+            bad = 0
+            for k in prange(ny):
+                row_bad = 0
+                for i in range(nx):
+                    v_new[k, i] = 1.0
+                    if kinds[k, i] != ACTIVE:
+                        continue
+                    inflow, out = _in_out(edges, opn[k, i], k, i)
+                    if inflow <= 0.0:
+                        continue
+                    after = u_new[k, i] + vs[k, i] - out + inflow
+                    if after > bound + slack:
+                        v_new[k, i] = max(0.0, (bound - after + inflow) / inflow)
+                        row_bad += 1
+                bad += row_bad
+            if bad == 0:
+                settled = True
+                break
+            for k in prange(ny):
+                for i in range(nx):
+                    t = v_new[k, i]
+                    if t < 1.0:
+                        m = opn[k, i]
+                        @f if m & {bit} and edges[{e}, k, i] < 0.0:
+                        @f     edges[{e}, k, i] *= t
+                        @f if m & {backbit} and edges[{e}, k - {dk}, i - {di}] > 0.0:
+                        @f     edges[{e}, k - {dk}, i - {di}] *= t
+        if not settled:
+            return -1.0
+    for k in prange(ny):
+        out_row = 0.0
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                v_new[k, i] = 0.0
+                continue
+            m = opn[k, i]
+            inflow, out = _in_out(edges, m, k, i)
+            v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
+            @d if m & {bit} and kinds[k + {dk}, i + {di}] == SINK:
+            @d     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
+        row_out[k] = out_row
+    total_out = 0.0
+    for k in range(ny):
+        total_out += row_out[k]
+    return total_out * dx * dx
+'''
+
+
+_ADVECTIVE = '''
+@njit(cache=True, parallel=True)
+def shares(u, kinds, opn, eps, mask, share):
+    """Splitting coefficients: the bits of the steepest lower directions and 1/m for m of them."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        for i in range(nx):
+            mask[k, i] = 0
+            share[k, i] = 0.0
+            if kinds[k, i] != ACTIVE:
+                continue
+            m = opn[k, i]
+            c = u[k, i]
+            @d g{d} = (c - u[k + {dk}, i + {di}]) / {h} if m & {bit} else -np.inf
+            top = -np.inf
+            @d top = max(top, g{d})
+            if top <= eps:
+                continue
+            bits = 0
+            count = 0
+            @d if g{d} > eps and g{d} >= top - eps:
+            @d     bits |= {bit}
+            @d     count += 1
+            mask[k, i] = bits
+            share[k, i] = 1.0 / count
+
+
+@njit(cache=True, parallel=True)
+def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
+    """(8.1) with the full conversion of a flat node or cavity capped at the critical angle."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                u_new[k, i] = u[k, i]
+                vs[k, i] = 0.0
+                continue
+            m = opn[k, i]
+            c = u[k, i]
+            top = -np.inf
+            ceiling = np.inf
+            @d if m & {bit}:
+            @d     nb = u[k + {dk}, i + {di}]
+            @d     top = max(top, (c - nb) / {h})
+            @d     ceiling = min(ceiling, nb + alpha * {h} * dx)
+            vi = v[k, i]
+            if top > eps:
+                slope = min(top / dx, alpha)
+                du = gamma * dt * (alpha - slope) * vi
+            else:
+                du = min(vi, max(ceiling - c, 0.0))
+            u_new[k, i] = c + du
+            vs[k, i] = vi - (u_new[k, i] - c)
+
+
+@njit(cache=True, parallel=True)
+def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs, row_out,
+               mask, share):
+    """One step of (8.1)-(8.2), advective form; returns the outflow."""
+    ny, nx = u.shape
+    eps = 1e-9 * alpha * dx
+    deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs)
+    shares(u_new, kinds, opn, eps, mask, share)
+    c = dt * beta / (dx * dx)
+    for k in prange(ny):
+        out_row = 0.0
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                v_new[k, i] = 0.0
+                continue
+            m = opn[k, i]
+            uc = u_new[k, i]
+            vc = vs[k, i]
+            higher = False
+            lower = False
+            flux = 0.0
+            speed = 0.0
+            to_sink = False
+            @d if m & {bit}:
+            @d     g = (u_new[k + {dk}, i + {di}] - uc) / {h}
+            @d     if kinds[k + {dk}, i + {di}] == SINK:
+            @d         to_sink = True
+            @d     if g > eps:
+            @d         higher = True
+            @d         kk, ii = k + {dk}, i + {di}
+            @d         r_in = share[kk, ii] if mask[kk, ii] & {backbit} else 0.0
+            @d         r_in *= g / {h}
+            @d         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
+            @d         speed += r_in
+            @d     elif g < -eps:
+            @d         lower = True
+            if not higher:
+                res = 0.0 if lower else vc
+                loss = vc - res
+            else:
+                res = vc + c * flux
+                loss = c * speed * vc
+            v_new[k, i] = res + dt * f[k, i]
+            if to_sink:
+                r = 0.0
+                @d if m & {bit} and kinds[k + {dk}, i + {di}] == SINK:
+                @d     r += share[k, i] if mask[k, i] & {bit} else 0.0
+                out_row += r * loss
+        row_out[k] = out_row
+    total = 0.0
+    for k in range(ny):
+        total += row_out[k]
+    return total * dx * dx
+
+
+@njit(cache=True, parallel=True)
+def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, share_b):
+    """Largest sum_d r_d*min(rise_d, alpha*h_d*dx)/h_d**2 over the nodes where matter rolls,
+    on the two estimates of the new standing layer."""
+    ny, nx = ua.shape
+    eps = 1e-9 * alpha * dx
+    shares(ua, kinds, opn, eps, mask_a, share_a)
+    shares(ub, kinds, opn, eps, mask_b, share_b)
+    for k in prange(ny):
+        top = 0.0
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                continue
+            m = opn[k, i]
+            moving = v[k, i] > 0.0
+            s = 0.0
+            @d if m & {bit}:
+            @d     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) / {h}
+            @d     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) / {h}
+            @d     g = max(ga, gb)
+            @d     if g > eps:
+            @d         kk, ii = k + {dk}, i + {di}
+            @d         ra = share_a[kk, ii] if mask_a[kk, ii] & {backbit} else 0.0
+            @d         rb = share_b[kk, ii] if mask_b[kk, ii] & {backbit} else 0.0
+            @d         s += max(ra, rb) * min(g, alpha * dx) / {h}
+            @d         moving = moving or v[k + {dk}, i + {di}] > 0.0
+            if moving:
+                top = max(top, s)
+        rows[k] = top
+    return rows.max() if ny else 0.0
+'''
+
+_CHECK = '''
+@njit(cache=True, inline="always")
+def _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol, enforce, dx):
+    """Code and value of the first property node (k, i) breaks (OK if none)."""
+    un = u_new[k, i]
+    vn = v_new[k, i]
+    if vn < 0.0 and vn >= -tol:
+        vn = 0.0
+    if enforce & ENFORCE_NONNEG and (un < -tol or vn < -tol):
+        return NEGATIVE, min(un, vn)
+    if enforce & ENFORCE_MONOTONE and un < u[k, i] - tol:
+        return U_DECREASED, un - u[k, i]
+    if enforce & ENFORCE_MAX and un + vn > max_bound + tol:
+        return MAX_HEIGHT, un + vn
+    if enforce & ENFORCE_SLOPE:
+        m = opn[k, i]
+        @d if m & {bit} and not ({is_back} and kinds[k + {dk}, i + {di}] == ACTIVE):
+        @d     diff = abs(un - u_new[k + {dk}, i + {di}])
+        @d     if diff > slope_bound * {h} + tol:
+        @d         return SLOPE, diff / ({h} * dx)
+    return OK, 0.0
+
+
+@njit(cache=True, parallel=True)
+def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, kinds, opn):
+    """The stepper's check of a tentative step, the slope bound along every direction."""
+    ny, nx = u.shape
+    size = ny * nx
+    slope_bound = alpha * (1.0 + 1e-9) * dx
+    du_max = 0.0
+    dv_max = 0.0
+    top = 0.0
+    vmax = 0.0
+    first_nonfinite = size
+    first_bad = size
+    for k in prange(ny):
+        for i in range(nx):
+            un = u_new[k, i]
+            vn = v_new[k, i]
+            if not (np.isfinite(un) and np.isfinite(vn)):
+                first_nonfinite = min(first_nonfinite, k * nx + i)
+                continue
+            if vn < 0.0 and vn >= -tol:
+                vn = 0.0
+                v_new[k, i] = 0.0
+            du_max = max(du_max, abs(un - u[k, i]))
+            dv_max = max(dv_max, abs(vn - v[k, i]))
+            top = max(top, un + vn)
+            vmax = max(vmax, vn)
+            if kinds[k, i] != ACTIVE:
+                continue
+            code, _value = _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol,
+                                 enforce, dx)
+            if code != OK:
+                first_bad = min(first_bad, k * nx + i)
+    if first_nonfinite < size:
+        k, i = first_nonfinite // nx, first_nonfinite % nx
+        info[0] = first_nonfinite
+        info[1] = u_new[k, i] if not np.isfinite(u_new[k, i]) else v_new[k, i]
+        return NONFINITE
+    code = OK
+    where = -1
+    value = 0.0
+    if first_bad < size:
+        k, i = first_bad // nx, first_bad % nx
+        code, value = _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol,
+                            enforce, dx)
+        where = first_bad
+    info[0] = where
+    info[1] = value
+    info[2] = du_max
+    info[3] = dv_max
+    info[4] = top
+    info[5] = vmax
+    return code
+'''
+
+#: Every template, in the order they are written out.
+TEMPLATES: tuple[str, ...] = (_CONSERVATIVE, _ADVECTIVE, _CHECK)
