@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from grainflow.kernels.constants import ACTIVE, WALL
+from grainflow.kernels.constants import WALL
 
 __all__ = [
     "MAX_HEIGHT",
