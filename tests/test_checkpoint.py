@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
@@ -83,6 +84,7 @@ def test_stopping_at_any_step_and_continuing_from_the_checkpoint_changes_nothing
     with np.errstate(under="ignore"):
         model, state, control = prepare(sc)  # type: ignore[arg-type]
         end = evolve(model, state, source, grid, control, frames_of(once))
+        control = dataclasses.replace(control, burst=1)  # should_stop between every two steps
         model, first, _ = prepare(sc)  # type: ignore[arg-type]
         stopped = evolve(model, first, source, grid, control, frames_of(twice),
                          should_stop=lambda s: s.steps >= stop_at)

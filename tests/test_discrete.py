@@ -199,19 +199,25 @@ def test_paper_variant_reports_its_mass_defect() -> None:
 
 
 def test_a_failing_run_keeps_its_frames(monkeypatch) -> None:
+    from grainflow import stepping
+    from grainflow.kernels import checks, loop
+
     sc = make_scenario(model={"name": "discrete-conservative"},
                        run={"t_end": 1.0, "save_every": 0.1})
-    real_step = discrete_conservative.ConservativeDiscrete.step
+    monkeypatch.setattr(stepping, "BURST", 8)
+    code = discrete_conservative.ConservativeDiscrete(sc.params, sc.grid).loop_family()[0]
+    real = loop.ADVANCE[code]
     calls = {"n": 0}
 
-    def broken(self, u, v, f, dt, u_out, v_out, bound=np.inf):
+    def broken(u, v, u_new, v_new, f, ws, prm, ctl, info, ledger):  # type: ignore[no-untyped-def]
         calls["n"] += 1
-        out = real_step(self, u, v, f, dt, u_out, v_out, bound)
-        if calls["n"] > 40:
-            v_out[5] = np.nan
-        return out
+        if calls["n"] <= 5:
+            return real(u, v, u_new, v_new, f, ws, prm, ctl, info, ledger)
+        info[0], info[1], info[6] = 5, np.nan, checks.NONFINITE  # as the check reports it
+        ledger[1] = 1e-3
+        return loop.FAILED
 
-    monkeypatch.setattr(discrete_conservative.ConservativeDiscrete, "step", broken)
+    monkeypatch.setitem(loop.ADVANCE, code, broken)
     with pytest.raises(SimulationError, match=r"NaN or infinite at x=0\.1 ") as info:
         simulate(sc)
     partial = info.value.partial

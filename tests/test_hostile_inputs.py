@@ -624,7 +624,11 @@ def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path: Path) -> None:
     assert out.exists() and not locks.lock_path(out).exists()
 
 
-def test_a_killed_run_leaves_the_older_store_until_its_first_frame(tmp_path: Path) -> None:
+def test_a_killed_run_leaves_the_older_store_until_its_first_frame(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from grainflow import stepping
+
+    monkeypatch.setattr(stepping, "BURST", 8)  # progress, and so the signal, within 8 steps
     scenario_file = write(tmp_path, "poured.toml", POURED)
     store = tmp_path / "run.zarr"
     assert invoke(["run", str(scenario_file), "-q", "-o", str(store)]).exit_code == 0

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from grainflow.kernels import checks, ssp1d, stencil_codegen
+from grainflow.kernels import checks, loop, ssp1d, stencil_codegen
 from grainflow.kernels.stages import ssp_stage
 from grainflow.scenario import Source
 
@@ -91,6 +91,7 @@ class Control:
     max_halvings: int = 40
     scheme: str = "euler"
     compiled: bool = True  # let 1-D continuum models run in the compiled loop
+    burst: int | None = None  # most steps between two calls of should_stop (None: automatic)
 
 
 @dataclass
@@ -199,7 +200,9 @@ def evolve(
     on_progress
         Called every few steps, for progress bars.
     should_stop
-        Called between steps, where ``state`` is a clean point to resume from (every frame up
+        Called between stretches of steps (up to the next saved time, at most
+        :data:`BURST` steps, about a tenth of a second on a large table; every step with
+        ``Control(burst=1)``), where ``state`` is a clean point to resume from (every frame up
         to ``state.t`` emitted, no step half made): the place to write a checkpoint. Returning
         ``True`` ends the run with the outcome ``"stopped"``; calling :func:`evolve` again with
         the same state continues it exactly as if it had not stopped.
@@ -234,6 +237,9 @@ def evolve(
     if kernel is not None and control.compiled and fixed_sum is not None:
         fast = _Compiled(kernel, params, dx, control, state, enforce, tol, still, source,
                          float(measure), fixed_sum)
+    family = getattr(model, "loop_family", None)
+    burst = _Burst(family(), control, state, enforce, tol, still, advance.bound, source,
+                   float(measure), fixed_sum, u_new, v_new) if family is not None else None
 
     while True:
         while state.next_save < len(save) and state.t >= save[state.next_save] - 1e-12 * t_last:
@@ -258,6 +264,19 @@ def evolve(
             if state.t <= t_before and state.steps > steps_before:
                 raise _stalled(state, grid, state.dt)
             _check_ledger(state, state.inflow, state.outflow)
+            continue
+        if burst is not None:
+            status = burst.run(state, target, 1e-12 * t_last, info)
+            if on_progress is not None:
+                on_progress(state)
+            if status == loop.FAILED:
+                raise _failure(state, grid, int(info[6]), info, state.dt)
+            if status == loop.NONFINITE:
+                _check_ledger(state, *((info[7], 0.0) if info[6] == 0.0 else (0.0, info[7])))
+            if status == loop.STALLED:
+                raise _stalled(state, grid, state.dt)
+            if status == loop.STATIC:
+                return _static_tail(state, save, on_frame, burst.static_time)
             continue
         f = source.at(state.t)
         dt_stable = control.cfl * model.stable_step(state.u, state.v)  # type: ignore[attr-defined]
@@ -385,3 +404,59 @@ class _Compiled:
         state.inflow, state.outflow = float(ledger[4]), float(ledger[5])
         self.static_time = float(ledger[6])
         return status
+
+
+class _Burst:
+    """Runs stretches of :func:`evolve`'s loop in the compiled loop of the model's family
+    (:data:`grainflow.kernels.loop.ADVANCE`): up to the next saved time, or :data:`BURST` steps,
+    or about :data:`_BURST_CELLS` node-steps on a large table, whichever comes first."""
+
+    def __init__(self, family: tuple[int, tuple[float, ...], tuple[np.ndarray, ...]],
+                 control: Control, state: RunState, enforce: int, tol: float, still: float,
+                 bound: float, source: Source, measure: float, source_sum: float | None,
+                 u_new: np.ndarray, v_new: np.ndarray) -> None:
+        self.code, self.prm, self.ws = family
+        self.control, self.source = control, source
+        self.enforce, self.tol, self.still, self.bound = enforce, tol, still, bound
+        self.measure = measure
+        self.source_sum = 0.0 if source_sum is None else source_sum
+        self.timed = source.time_dependent
+        self.f = np.ascontiguousarray(source.at(0.0), dtype=float)
+        self.u_new, self.v_new = u_new, v_new
+        cells = int(np.prod(state.u.shape))
+        self.burst = 1 if self.timed else max(1, min(BURST, _BURST_CELLS // cells))
+        if control.burst is not None:
+            self.burst = max(1, min(self.burst, control.burst))
+        self.ledger = np.zeros(8)
+        self.static_time = math.nan
+
+    def run(self, state: RunState, target: float, t_tol: float, info: np.ndarray) -> int:
+        """Advance ``state`` toward ``target``; returns the compiled loop's status."""
+        c = self.control
+        limit = state.steps + self.burst
+        if c.max_steps is not None:
+            limit = min(limit, c.max_steps)
+        if self.timed:  # evaluated at the start of each step, as the stepper always has
+            self.f = np.ascontiguousarray(self.source.at(state.t), dtype=float)
+        ctl = loop.control(target, t_tol, c.cfl, math.inf if c.dt_max is None else c.dt_max,
+                           c.max_halvings, limit, state.max_bound, self.tol, self.still,
+                           self.enforce, self.bound, self.source.is_zero, self.timed,
+                           self.measure, self.source_sum)
+        ledger = self.ledger
+        ledger[:] = (state.t, state.dt, state.steps, state.rejected, state.inflow,
+                     state.outflow, math.nan, 0.0)
+        status = int(loop.ADVANCE[self.code](state.u, state.v, self.u_new, self.v_new, self.f,
+                                             self.ws, self.prm, ctl, info, ledger))
+        if ledger[7]:  # the state ended in the other pair of buffers
+            state.u, self.u_new = self.u_new, state.u
+            state.v, self.v_new = self.v_new, state.v
+        state.t, state.dt = float(ledger[0]), float(ledger[1])
+        state.steps, state.rejected = int(ledger[2]), int(ledger[3])
+        state.inflow, state.outflow = float(ledger[4]), float(ledger[5])
+        self.static_time = float(ledger[6])
+        return status
+
+
+#: Node-steps per stretch of the compiled loop on a large table (about a tenth of a second),
+#: so that progress, Ctrl-C and checkpoints are seen often.
+_BURST_CELLS = 4_000_000

@@ -112,7 +112,7 @@ def load(count: int) -> ModuleType:
 
     text = module_source(count)
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    folder = cache_dir().parent / "kernels"
+    folder = cache_dir() / "stencils"
     path = folder / f"stencil{count}_{digest}.py"
     if not path.exists() or path.read_text() != text:
         folder.mkdir(parents=True, exist_ok=True)

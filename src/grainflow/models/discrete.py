@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from grainflow.grids import ACTIVE, SINK, WALL, Grid
-from grainflow.kernels import discrete1d, discrete2d, rates, stencil_codegen
+from grainflow.kernels import discrete1d, discrete2d, loop, rates, stencil_codegen
 from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
 
@@ -142,6 +142,21 @@ class PaperDiscrete:
         # the stable step's two estimates of the new standing layer; its v* is the step's
         # (the step writes it before reading it)
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows)
+
+    def loop_family(self) -> tuple[int, tuple[float, ...], tuple[np.ndarray, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        p, dx = self.params, self.grid.dx
+        ua, ub = self._scratch[0], self._scratch[1]
+        if self.grid.ndim == 1:
+            return loop.PAPER_1D, (dx, p.alpha, p.beta, p.gamma, 2.0), (self._vs, ua, ub)
+        worst = float((1.0 / self.stencil.h).sum())
+        if self.stencil.count == 4:
+            return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0),
+                    (self._kinds, self._vs, ua, ub, self._rows))
+        code = loop.PAPER_8 if self.stencil.count == 8 else loop.PAPER_16
+        return (code, (dx, p.alpha, p.beta, p.gamma, worst),
+                (self._kinds, self.open_directions, self._vs, ua, ub, self._rows,
+                 *self._shares))
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""

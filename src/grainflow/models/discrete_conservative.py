@@ -39,7 +39,7 @@ from typing import ClassVar
 import numpy as np
 
 from grainflow.grids import ACTIVE, SINK, WALL, Grid
-from grainflow.kernels import discrete1d, stencil_codegen
+from grainflow.kernels import discrete1d, loop, stencil_codegen
 from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.kernels.stencil_templates import LIMITER_SWEEPS
 from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
@@ -75,6 +75,16 @@ class ConservativeDiscrete:
             self._rows = np.zeros(grid.shape[0])
         else:  # fluxes to the left and right
             self._q = (np.zeros(grid.shape), np.zeros(grid.shape))
+
+    def loop_family(self) -> tuple[int, tuple[float, ...], tuple[np.ndarray, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        p, dx = self.params, self.grid.dx
+        prm = (dx, p.alpha, p.beta, p.gamma)
+        if self.grid.ndim == 1:
+            return loop.CONSERVATIVE_1D, prm, (self._vs, *self._q)
+        code = {4: loop.CONSERVATIVE_4, 8: loop.CONSERVATIVE_8,
+                16: loop.CONSERVATIVE_16}[self.stencil.count]
+        return code, prm, (self._kinds, self.open_directions, self._vs, self._edges, self._rows)
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
