@@ -96,20 +96,26 @@ def test_flux_form_ledger_is_exact(name: str, rng: np.random.Generator) -> None:
 
 
 def test_modified_mass_defect_is_the_dropped_term(rng: np.random.Generator) -> None:
-    """The modified model's mass change minus that of HK is -beta*v*u_xx, integrated (2.4)."""
+    """The modified model's mass change minus that of HK is -beta*v*u_xx summed over the nodes
+    a higher neighbour feeds (2.4); at a peak the two models agree (what rolls there leaves)."""
     p = Params(alpha=1.0, beta=1.3, gamma=1.0)
     grid = Grid1D(1.0, 50)
     hk, mod = MODELS["hk"](p, grid), MODELS["modified"](p, grid)
-    u = 0.3 * np.sin(np.pi * grid.x) ** 2  # smooth, slopes below alpha
+    u = 0.3 * np.sin(np.pi * grid.x) ** 2  # smooth, slopes below alpha, a peak at x = 1/2
     v = 0.02 * np.sin(np.pi * grid.x)
     f = np.zeros_like(u)
     _du_h, dv_h, r_h = tendency(hk, u, v, f)
     _du_m, dv_m, r_m = tendency(mod, u, v, f)
     uxx = np.zeros_like(u)
     uxx[1:-1] = (u[2:] - 2 * u[1:-1] + u[:-2]) / grid.dx**2
+    fed = np.zeros(u.shape, dtype=bool)
+    fed[1:-1] = (u[:-2] > u[1:-1]) | (u[2:] > u[1:-1])
+    assert not fed[25] and fed[1:-1].sum() == grid.n - 2  # the peak is the one node not fed
     defect = grid.integrate(dv_m) + r_m - (grid.integrate(dv_h) + r_h)
-    exact = -p.beta * grid.integrate(v * uxx)
-    assert defect == pytest.approx(exact, rel=0.05)
+    exact = -p.beta * grid.integrate(np.where(fed, v * uxx, 0.0))
+    assert defect == pytest.approx(exact, rel=1e-10)
+    # and the term at the peak is what the modified model no longer drops there
+    assert dv_m[25] == pytest.approx(dv_h[25], rel=1e-12)
 
 
 @settings(max_examples=40, deadline=None)
@@ -336,16 +342,77 @@ def test_stationary_pile_hk_ledger_and_outflow() -> None:
     assert rate_out == pytest.approx(rate_in, rel=0.02)
 
 
-def test_modified_has_no_stationary_rolling_layer() -> None:
-    """(2.4) at a ridge reads v_t = f: the poured matter is never carried away from it."""
-    sc = make_scenario(
-        model={"name": "modified"}, grid={"n": 20},
-        initial={"u": "minimum(x, 1 - x)", "v": "0"}, source={"f": "1.0"},
-        run={"t_end": 2.0, "save_every": 1.0},
-    )
-    ds = simulate(sc)
-    ridge = ds["v"].values[:, 10]
-    assert ridge[-1] == pytest.approx(2.0, rel=1e-9)  # grows like f*t, no bound
+def _modified_pile(n: int, t_end: float, overrides: dict[str, Any] | None = None) -> Any:
+    sc = load_scenario("stationary-pile", {"model.name": "modified", "grid.n": n,
+                                           "run.t_end": t_end, "run.save_every": t_end / 6,
+                                           **(overrides or {})})
+    return sc, simulate(sc)
+
+
+def test_stationary_pile_modified_converges_at_first_order() -> None:
+    """(2.4)-(2.5) under f = 1 on [0, 1]: u -> alpha*min(x, L-x), v -> f*|x - L/2|/(alpha*beta).
+
+    The characteristics of (2.4) start at the ridge; the ridge node is a peak and drains down
+    both sides, so it holds f*dx/(2*alpha*beta) (with n odd the two top nodes hold f*dx/(alpha*
+    beta)) and each node downhill adds f*dx/(alpha*beta): the whole layer stands that much above
+    v*. Measured at t = 24: max|v - v*| = 0.0250, 0.0125, 0.00625 (n = 20, 40, 80), order 1.00;
+    it grew like f*t while the ridge node read v_t = f.
+    """
+    errors = []
+    for n in (20, 40, 80, 21):
+        sc, ds = _modified_pile(n, 24.0)
+        x, p = ds["x"].values, sc.params
+        u, v = ds["u"].values[-1], ds["v"].values[-1]
+        v_exact = 1.0 * np.abs(x - 0.5) / (p.alpha * p.beta)
+        assert np.abs(u - p.alpha * np.minimum(x, 1 - x)).max() < 1e-5
+        ev = float(np.abs(v - v_exact)[1:-1].max())
+        assert ev <= (0.51 if n % 2 == 0 else 1.01) * sc.grid.dx / (p.alpha * p.beta), (n, ev)
+        errors.append(ev)
+    for coarse, fine in itertools.pairwise(errors[:3]):
+        assert 0.9 <= np.log2(coarse / fine) <= 1.1
+
+
+def test_stationary_pile_modified_ledger_closes() -> None:
+    """f = 0.5, beta = 2 (the case where v reached 19.5 by t = 40 and the outflow 150 times the
+    inflow): v ends below its stationary maximum f*L/(2*alpha*beta) = 0.125, what is poured
+    leaves (the outflow rate matches the inflow rate), and the ledger error stops changing.
+
+    The ledger error does not vanish: the advective form made matter while the pile grew
+    (the dropped term -beta*v*u_xx at the foot of the slopes); once the pile stands it is flat.
+    """
+    _, ds = _modified_pile(40, 40.0, {"source.f": "0.5", "model.beta": 2.0})
+    assert float(ds["v"].values[-1].max()) <= 0.125
+    assert float(ds["v"].values.max()) < 0.13  # measured 0.1269, while the pile grew
+    inflow, outflow, ledger = (ds[k].values for k in ("inflow", "outflow", "ledger_error"))
+    # per saved interval: outflow over inflow -> 1 (measured 1.69, 1.022, 1.0070, 1.0028,
+    # 1.0011, 1.0005), and the ledger error's change over the inflow -> 0
+    ratio = np.diff(outflow) / np.diff(inflow)
+    growth = np.diff(ledger) / np.diff(inflow)
+    assert (np.diff(np.abs(ratio - 1)) < 0).all() and abs(ratio[-1] - 1) < 1e-3
+    assert (np.diff(np.abs(growth)) < 0).all() and abs(growth[-1]) < 1e-3
+    assert outflow[-1] < 1.2 * inflow[-1]  # measured 1.12
+
+
+def test_modified_plateau_from_rest() -> None:
+    """From an empty table under f = 1 the middle of the table rises as a plateau: on it
+    v = f/(gamma*alpha)*(1 - exp(-gamma*alpha*t)) and u = f*t - v; u = min(that, alpha*min(x,
+    L - x)). Nothing feeds or drains the plateau, so the peak rule at its edges leaves it as it
+    was. Measured at t = 0.5 (n = 50, 100, 200): plateau v within 2.8e-3, 4.5e-4, 6.9e-5,
+    max|u - u*| 0.0148, 0.0105, 0.0080 (at the plateau's moving edge).
+    """
+    ev, eu = [], []
+    for n in (50, 100, 200):
+        sc, ds = _modified_pile(n, 0.5, {"run.save_every": 0.25})
+        x, p = ds["x"].values, sc.params
+        t = float(ds["time"].values[-1])
+        vp = 1.0 / (p.gamma * p.alpha) * (1 - np.exp(-p.gamma * p.alpha * t))
+        height = 1.0 * t - vp
+        u_exact = np.minimum(height, p.alpha * np.minimum(x, 1 - x))
+        plateau = p.alpha * np.minimum(x, 1 - x) > height + 0.05
+        ev.append(float(np.abs(ds["v"].values[-1] - vp)[plateau].max()))
+        eu.append(float(np.abs(ds["u"].values[-1] - u_exact).max()))
+    assert ev[-1] < 1e-4 and all(b < a for a, b in itertools.pairwise(ev))
+    assert eu[-1] < 0.01 and all(b < a for a, b in itertools.pairwise(eu))
 
 
 # --- BCRE ---------------------------------------------------------------------------------------

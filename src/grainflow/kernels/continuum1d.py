@@ -45,6 +45,10 @@ __all__ = [
 #: Model codes of the compiled kernels.
 HK, MODIFIED, BCRE = 0, 1, 2
 
+#: Height differences below ``TIE_RTOL*alpha*dx`` are ties (the value of
+#: :data:`grainflow.models.base.TIE_RTOL`, which the kernels cannot import).
+TIE_RTOL = 1e-9
+
 
 @njit(cache=True)
 def _exchange(ul: float, ui: float, ur: float, vi: float, inv: float, alpha: float,
@@ -76,12 +80,19 @@ def _modified_node(ul: float, ui: float, ur: float, vl: float, vi: float, vr: fl
                    inv: float, alpha: float, beta: float, gamma: float) -> tuple[float, float]:
     """(2.5), (2.4) at one node.
 
-    ``dv = beta/dx^2 * sum_nb max(u_nb - u_i, 0)*(v_nb - v_i) - du + f``.
+    ``dv = beta/dx^2 * sum_nb rise_nb*(v_nb - v_i) - du + f`` over the neighbours higher by
+    more than ``eps = TIE_RTOL*alpha*dx``; at a node that neither neighbour is higher than (a
+    peak, the edge of a plateau), ``dv = -beta/dx^2 * (sum of drops)*v_i - du + f``: what rolls
+    there leaves down both sides (the discrete models' peak, HK's flux form at that node).
     """
     du = _exchange(ul, ui, ur, vi, inv, alpha, gamma)
+    eps = TIE_RTOL * alpha / inv
     al = ul - ui
     ar = ur - ui
-    acc = (al * (vl - vi) if al > 0.0 else 0.0) + (ar * (vr - vi) if ar > 0.0 else 0.0)
+    if al > eps or ar > eps:
+        acc = (al * (vl - vi) if al > eps else 0.0) + (ar * (vr - vi) if ar > eps else 0.0)
+    else:
+        acc = -((-al if al < 0.0 else 0.0) + (-ar if ar < 0.0 else 0.0)) * vi
     return du, acc * (beta * inv * inv) - du + fi
 
 
@@ -224,13 +235,19 @@ def bcre_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, alpha:
 
 @njit(cache=True)
 def _drain_rate(ul: float, ui: float, ur: float, sign: float, c: float, gi: float,
-                ga: float) -> float:
-    """``c*(sum of drops) + max(ga - gi*|u_x|*dx, 0)`` at one node (``sign = -1``: rises)."""
+                ga: float, eps: float) -> float:
+    """``c*(sum of drops) + max(ga - gi*|u_x|*dx, 0)`` at one node.
+
+    ``sign = -1``: the rises above ``eps`` in place of the drops, or the drops at a node that
+    no neighbour is higher than (the modified model).
+    """
     dl = ui - ul
     dr = ui - ur
-    sl = sign * dl
-    sr = sign * dr
-    total = (sl if sl > 0.0 else 0.0) + (sr if sr > 0.0 else 0.0)
+    drops = (dl if dl > 0.0 else 0.0) + (dr if dr > 0.0 else 0.0)
+    total = drops
+    if sign < 0.0:
+        rises = (-dl if -dl > eps else 0.0) + (-dr if -dr > eps else 0.0)
+        total = rises if rises > 0.0 else drops
     s = dl if dl > dr else dr
     s = s if s > 0.0 else 0.0
     ex = ga - gi * s
@@ -244,15 +261,17 @@ def transport_rate(u: np.ndarray, dx: float, alpha: float, gamma: float, beta: f
 
     ``downhill`` sums the drops toward lower neighbours (what leaves node ``i`` in the flux
     form of HK); otherwise the rises toward higher neighbours (the upwind weights of the
-    modified model). Forward Euler keeps ``v >= 0`` (and, for the modified model, is a convex
+    modified model), or the drops at a node neither neighbour is higher than (what leaves a
+    peak). Forward Euler keeps ``v >= 0`` (and, for the modified model, is a convex
     combination) for ``dt <= 1/rate``.
     """
     n = u.shape[0] - 1
     c, gi, ga = beta / (dx * dx), gamma / dx, gamma * alpha
     sign = 1.0 if downhill else -1.0
+    eps = TIE_RTOL * alpha * dx
     worst = 0.0
     for i in range(1, n):
-        rate = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga)
+        rate = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga, eps)
         worst = rate if rate > worst else worst
     return worst
 
@@ -305,9 +324,10 @@ def stable_step(model: int, u: np.ndarray, v: np.ndarray, dx: float, alpha: floa
     else:
         c, gi, ga = coef / (dx * dx), gamma / dx, gamma * alpha
         sign = 1.0 if model == HK else -1.0
+        eps = TIE_RTOL * alpha * dx
         rates[0] = rates[n] = 0.0
         for i in range(1, n):
-            rates[i] = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga)
+            rates[i] = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga, eps)
         worst = _nonnegative_max(rates, slot)
     return step_bound(worst, _nonnegative_max(v, slot), dx, gamma)
 

@@ -10,21 +10,35 @@ With a source ``f >= 0``::
 Scheme: ``v_t = beta*u_x*v_x`` is the advection ``v_t + c*v_x = 0`` with the downhill speed
 ``c = -beta*u_x``; it is discretised by first-order upwinding on the interfaces::
 
-    (beta*u_x*v_x)_i ~ beta/dx^2 * sum_{nb = i-1, i+1} max(u_nb - u_i, 0)*(v_nb - v_i),
+    (beta*u_x*v_x)_i ~ beta/dx^2 * sum_{nb higher} (u_nb - u_i)*(v_nb - v_i),
 
-each higher neighbour bringing its rolling layer at the speed of the slope between them.
+each neighbour higher by more than ``eps = TIE_RTOL*alpha*dx`` bringing its rolling layer at
+the speed of the slope between them. The characteristics of (2.4) run downhill and start at
+ridges; a node that neither neighbour is higher than (a peak, a ridge, the edge of a plateau)
+has no upwind value, and what rolls there leaves down both sides at the speed of its slopes,
+as at the discrete models' peak (4.2)::
+
+    (beta*u_x*v_x)_i ~ -beta/dx^2 * (sum of drops at i)*v_i          (no neighbour higher)
+
+(HK's flux form at that node). Without it the ridge node reads ``v_t = f`` and the rolling
+layer grows like ``f*t`` under a constant source. With it the stationary pile under ``f`` on
+``[0, L]`` is ``u = alpha*min(x, L - x)``, ``v = f*|x - L/2|/(alpha*beta)`` (on each face
+``-beta*alpha*v_x*sign = -f``, ``v = 0`` where the characteristics start); the scheme's
+stationary layer is that plus ``f*dx/(2*alpha*beta)`` (the peak's own content), first order,
+and its outflow then equals the inflow exactly (docs/continuum.md).
+
 Exchange and time stepping are those of :mod:`grainflow.models.hk` (upwind ``|u_x|``, SSPRK2).
 One forward Euler stage writes ``(u+v)_i`` as a convex combination of ``(u+v)_i`` and values
-``u_i + v_nb <= (u+v)_nb``, so ``max(u+v)`` never rises without a source: the discrete
-counterpart of Prop. 2.1. Hence all four guarantees hold under the step bound
-``dt <= min(1/max_i(beta*(sum of rises at i)/dx^2 + gamma*(alpha - |u_x|_i)),
-dx/(gamma*max v))``.
+``u_i + v_nb <= (u+v)_nb``, or (at a peak) lowers it, so ``max(u+v)`` never rises without a
+source: the discrete counterpart of Prop. 2.1. Hence all four guarantees hold under the step
+bound ``dt <= min(1/max_i(beta*R_i/dx^2 + gamma*(alpha - |u_x|_i)), dx/(gamma*max v))``, ``R_i``
+the sum of the rises at ``i`` (of its drops where no neighbour is higher).
 
 Edges: ``u = v = 0`` held at the edge nodes; an edge node is never upwind of node 1 (it is
 lower), so it needs no ghost value. The reported outflow is the flux
 ``beta*(u_1 - u_0)/dx*v_1`` (and its mirror) through the edge interfaces. The advective form
-is not conservative: the interior creates or destroys mass at the rate ``-beta*v*u_xx`` (the
-dropped term), which ``ledger_error`` shows.
+is not conservative: every node a higher neighbour feeds creates or destroys mass at the rate
+``-beta*v*u_xx`` (the dropped term), which ``ledger_error`` shows.
 """
 
 from __future__ import annotations
@@ -36,7 +50,7 @@ import numpy as np
 from grainflow.grids import Grid
 from grainflow.kernels import continuum2d
 from grainflow.kernels.continuum1d import MODIFIED
-from grainflow.models.base import GUARANTEES, Params
+from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
 from grainflow.models.hk import Line, Plane, reference_exchange, require_1d
 
 __all__ = ["ModifiedModel", "reference_tendency"]
@@ -83,13 +97,21 @@ class ModifiedModel:
 def reference_tendency(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, p: Params
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """(2.4)-(2.5) semi-discretised in NumPy; returns ``(du, dv, outflow_rate)``."""
+    """(2.4)-(2.5) semi-discretised in NumPy; returns ``(du, dv, outflow_rate)``.
+
+    Upwind advection from the neighbours higher by more than ``TIE_RTOL*alpha*dx``; a node that
+    neither is higher than loses ``beta*(sum of drops)/dx^2*v``.
+    """
     du = reference_exchange(u, v, dx, p)
-    rise_l = np.maximum(u[:-2] - u[1:-1], 0.0)
-    rise_r = np.maximum(u[2:] - u[1:-1], 0.0)
-    adv = rise_l * (v[:-2] - v[1:-1]) + rise_r * (v[2:] - v[1:-1])
+    eps = TIE_RTOL * p.alpha * dx
+    rise_l = u[:-2] - u[1:-1]
+    rise_r = u[2:] - u[1:-1]
+    fed = (rise_l > eps) | (rise_r > eps)
+    adv = (np.where(rise_l > eps, rise_l * (v[:-2] - v[1:-1]), 0.0)
+           + np.where(rise_r > eps, rise_r * (v[2:] - v[1:-1]), 0.0))
+    drain = (np.maximum(-rise_l, 0.0) + np.maximum(-rise_r, 0.0)) * v[1:-1]
     dv = np.zeros_like(v)
-    dv[1:-1] = p.beta / dx**2 * adv - du[1:-1] + f[1:-1]
+    dv[1:-1] = p.beta / dx**2 * np.where(fed, adv, -drain) - du[1:-1] + f[1:-1]
     out = max(u[1] - u[0], 0.0) * v[1] + max(u[-2] - u[-1], 0.0) * v[-2]
     return du, dv, float(p.beta * out / dx)
 
