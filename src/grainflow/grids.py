@@ -111,6 +111,12 @@ class Grid2D:
         rectangle. The outer border is never on the table.
     walls
         Boolean mask of the wall nodes, or ``None`` for no walls.
+    edges
+        Where the table ends between a node on it and a sink: ``edges[d, k, i]`` in
+        ``(0, 1]`` is the fraction of the link from node ``(k, i)`` toward direction ``d`` of
+        :data:`grainflow.kernels.gradient2d.DIRECTIONS` at which the edge lies, shape
+        ``(8, ny+1, nx+1)``; ``None`` puts the edge at the sink nodes (every fraction 1). Only
+        the continuum models read it (:attr:`edge_fractions`).
     """
 
     lx: float
@@ -119,6 +125,7 @@ class Grid2D:
     ny: int
     table: np.ndarray | None = field(default=None, compare=False, repr=False)
     walls: np.ndarray | None = field(default=None, compare=False, repr=False)
+    edges: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     ndim = 2
     dims = ("y", "x")
@@ -144,6 +151,11 @@ class Grid2D:
                 raise ScenarioError(
                     f"[grid] {name} mask has shape {np.shape(mask)}, the grid needs {self.shape}"
                 )
+        if self.edges is not None:
+            e = np.asarray(self.edges)
+            if e.shape != (8, *self.shape) or not ((e > 0) & (e <= 1)).all():
+                raise ScenarioError(f"[grid] edge fractions must have shape {(8, *self.shape)} "
+                                    "and lie in (0, 1]")
 
     @property
     def length(self) -> float:
@@ -207,6 +219,16 @@ class Grid2D:
             kinds[np.asarray(self.walls, bool)] = WALL
         kinds.flags.writeable = False
         return kinds
+
+    @cached_property
+    def edge_fractions(self) -> np.ndarray:
+        """:attr:`edges`, or ones (the edge at the sink nodes); ``float64``, read-only."""
+        if self.edges is None:
+            out = np.ones((8, *self.shape))
+        else:
+            out = np.array(self.edges, dtype=np.float64)
+        out.flags.writeable = False
+        return out
 
     @cached_property
     def active(self) -> np.ndarray:

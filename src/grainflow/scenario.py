@@ -26,6 +26,7 @@ from grainflow.errors import ScenarioError
 from grainflow.grids import ACTIVE, SINK, WALL, Grid, Grid1D, Grid2D
 from grainflow.models import MODELS, Params
 from grainflow.models.base import TIE_RTOL
+from grainflow.tableedge import edge_fractions
 
 __all__ = ["SCHEMA", "Key", "RunSpec", "Scenario", "Source"]
 
@@ -47,8 +48,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "beta": Key("number", 1.0, "transport coefficient of the rolling layer, >= 0"),
         "gamma": Key("number", 1.0, "exchange rate between the layers, > 0"),
         "s": Key("number", 1.0, "grain speed of the BCRE model (1.1), > 0"),
-        "gradient": Key("str", "norm", "2-D hk/modified exchange: 'norm' (|grad u|, (8.6)) or "
-                        "'max' (largest directional derivative)"),
+        "gradient": Key("str", "norm", "2-D hk/modified exchange slope: 'norm' (|grad u| (8.6), "
+                        "the largest directional derivative at kinks) or 'axis' (the steepest "
+                        "axis slope, the counterpart of (8.4))"),
     },
     "grid": {
         "length": Key("extent", 1.0, "length of the table [0, length], or [Lx, Ly] for 2-D"),
@@ -552,6 +554,10 @@ class Scenario:
         grid = Grid2D(lx, ly, nx, ny, table=table, walls=walls)
         if not grid.active.any():
             raise ScenarioError(f"{where}: no node is on the table (check table and walls)")
+        spec = g["table"]
+        if isinstance(spec, str) and not spec.strip().lower().endswith((".npy", ".png")):
+            edges = edge_fractions(spec.strip(), grid, {"L": plain.length})
+            grid = Grid2D(lx, ly, nx, ny, table=table, walls=walls, edges=edges)
         return grid
 
     @property

@@ -46,9 +46,14 @@ class Params:
     s
         Grain speed of the BCRE model (1.1), ``> 0``.
     gradient
-        What the 2-D continuum models put in the exchange term ``gamma*(alpha - G)*v``:
-        ``"norm"``, ``G = |grad u|`` (8.6); ``"max"``, the largest directional derivative, the
-        paper's alternative to (8.6) where ``u`` is not differentiable.
+        What the 2-D continuum models put in the exchange term ``gamma*(alpha - G)*v``
+        (:mod:`grainflow.kernels.gradient2d`): ``"norm"``, ``G = |grad u|`` (8.6) where ``u``
+        is smooth and the largest directional derivative ``max_s |D_s u|`` (end of Section 8)
+        where it has a kink, both from one second-order reconstruction over the eight mesh
+        directions; ``"axis"``, the steepest slope along the axes, ``max(|u_x|, |u_y|)``, the
+        continuum counterpart of the axis bound (8.4) (it builds the four-direction diamond on a
+        round table). ``"max"``, the former name of ``"axis"``, is refused with a line that
+        says so.
     """
 
     alpha: float = 1.0
@@ -69,8 +74,9 @@ class Params:
             if not ok:
                 rel = ">" if strict else ">="
                 raise ScenarioError(f"[model] {name} must be a number {rel} {lower:g}, got {value}")
-        if self.gradient not in ("norm", "max"):
-            raise ScenarioError(f"[model] gradient must be 'norm' or 'max', got {self.gradient!r}")
+        from grainflow.models.hk import check_gradient
+
+        check_gradient(self.gradient)
 
 
 @runtime_checkable

@@ -38,14 +38,13 @@ form and the exchange moves matter between the layers of one node, the mass ledg
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
 from grainflow.errors import ScenarioError
 from grainflow.grids import Grid, Grid1D
-from grainflow.kernels import continuum1d, continuum2d, discrete2d
+from grainflow.kernels import continuum1d, continuum2d, discrete2d, gradient2d
 from grainflow.kernels.continuum1d import HK
 from grainflow.models.base import Params
 
@@ -54,12 +53,13 @@ __all__ = [
     "HadelerKuttler",
     "Line",
     "Plane",
+    "check_gradient",
     "reference_exchange",
     "reference_tendency",
 ]
 
-#: How the 2-D exchange approximates ``|grad u|`` (see :mod:`grainflow.kernels.continuum2d`).
-GRADIENTS = ("norm", "max")
+#: How the 2-D exchange takes ``G`` (:mod:`grainflow.kernels.gradient2d`), by option name.
+GRADIENTS = {"norm": gradient2d.NORM, "axis": gradient2d.AXIS}
 
 
 def require_1d(grid: object, name: str) -> Grid1D:
@@ -70,45 +70,58 @@ def require_1d(grid: object, name: str) -> Grid1D:
 
 
 class Plane:
-    """A 2-D continuum model's compiled kernels with what they need: node kinds, per-row
-    scratch, the approximation of ``G``.
+    """A 2-D continuum model's compiled kernels with what they need: node kinds, the table's
+    edge fractions, per-row scratch, the way ``G`` is taken.
 
-    ``gradient`` is ``"norm"`` (upwind ``|grad u|``) or ``"max"`` (the largest directional
-    derivative along the mesh directions, the paper's alternative to (8.6)); see docs/2d.md.
-    ``kernel`` is the model's tendency in :mod:`grainflow.kernels.continuum2d`; ``downhill``
-    chooses its transport rate (drops for HK's flux form, rises for the modified model).
+    ``gradient`` is ``"norm"`` (``|grad u|``, the largest directional derivative at kinks) or
+    ``"axis"`` (the steepest axis slope, the counterpart of (8.4)); see
+    :mod:`grainflow.kernels.gradient2d` and docs/2d.md. ``kernel`` is the model's tendency in
+    :mod:`grainflow.kernels.continuum2d`; ``downhill`` chooses its transport rate (drops for
+    HK's flux form, rises for the modified model).
     """
 
     kernel_1d = None  # no compiled 1-D loop on a 2-D table
 
     def __init__(self, grid: Grid, gradient: str, kernel: Any, downhill: bool) -> None:
-        if gradient not in GRADIENTS:
-            raise ScenarioError(f"gradient must be one of {', '.join(GRADIENTS)}, got {gradient!r}")
+        check_gradient(gradient)
         self.dx = grid.dx
         self.kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
+        self.edges = np.ascontiguousarray(grid.edge_fractions)  # type: ignore[union-attr]
+        self.reach = continuum2d.reach(self.kinds, self.edges)
         self.rows = np.zeros(self.kinds.shape[0])
-        self.use_max = gradient == "max"
+        self.gradient = GRADIENTS[gradient]
         self.kernel, self.downhill = kernel, downhill
-        # one Euler stage raises u by at most (alpha - G)*dx*(dt*gamma*v/dx); with the norm a
-        # rise of d lifts G by up to sqrt(2)*d/dx, so the slope bound needs the smaller step
-        self.slope_dx_factor = 1.0 if self.use_max else 1.0 / math.sqrt(2.0)
 
     def stable_step(self, p: Params, u: np.ndarray, v: np.ndarray) -> float:
-        """``min(1/rate, dx'/(gamma*max v))``, 2-D transport rate, ``dx' = dx*slope_dx_factor``.
+        """``min(1/rate, dx/(gamma*max v))`` with the 2-D transport rate.
 
         See :func:`grainflow.kernels.continuum1d.step_bound`; ``max v`` is taken on the
-        kernels' threads.
+        kernels' threads. ``G`` is never below the steepest axis drop, so ``dx/(gamma*max v)``
+        keeps (8.4) (docs/2d.md).
         """
-        rate = continuum2d.transport_rate(u, self.kinds, self.dx, p.alpha, p.gamma, p.beta,
-                                          self.downhill, self.use_max)
+        rate = continuum2d.transport_rate(u, self.kinds, self.edges, self.reach, self.dx,
+                                          p.alpha, p.gamma, p.beta, self.downhill)
         vmax = float(discrete2d.field_max(v, self.rows))
-        return float(continuum1d.step_bound(rate, vmax, self.dx * self.slope_dx_factor, p.gamma))
+        return float(continuum1d.step_bound(rate, vmax, self.dx, p.gamma))
 
     def tendency(self, p: Params, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray,
                  dv: np.ndarray) -> float:
         """The model's 2-D tendency kernel; returns the outflow rate."""
-        return float(self.kernel(u, v, f, self.kinds, self.dx, p.alpha, p.beta, p.gamma,
-                                 self.use_max, du, dv, self.rows))
+        return float(self.kernel(u, v, f, self.kinds, self.edges, self.reach, self.dx, p.alpha,
+                                 p.beta, p.gamma, self.gradient, du, dv, self.rows))
+
+
+def check_gradient(gradient: str) -> None:
+    """A one-line :class:`ScenarioError` unless ``gradient`` names a way to take ``G``."""
+    if gradient == "max":
+        raise ScenarioError(
+            "[model] gradient = 'max' is now 'axis' (the steepest slope along the axes, the "
+            "continuum counterpart of (8.4)); the maximum over all directions is part of 'norm'"
+        )
+    if gradient not in GRADIENTS:
+        raise ScenarioError(
+            f"[model] gradient must be one of {', '.join(GRADIENTS)}, got {gradient!r}"
+        )
 
 
 class Line:
@@ -139,8 +152,10 @@ class Line:
 class HadelerKuttler:
     """Hadeler-Kuttler model (1.3)-(1.4), finite-volume upwind, SSPRK2 (see the module Notes).
 
-    On a 2-D table: ``v_t = beta*div(v*grad u) - gamma*(alpha - |grad u|)*v + f``, in flux
-    form over the four faces of each node (:func:`grainflow.kernels.continuum2d.hk_tendency`).
+    On a 2-D table: ``v_t = beta*div(v*grad u) - gamma*(alpha - G)*v + f``, in flux form over
+    the four faces of each node (:func:`grainflow.kernels.continuum2d.hk_tendency`), ``G`` the
+    slope of :mod:`grainflow.kernels.gradient2d` (``[model] gradient``), slopes toward a sink
+    taken to the table's edge.
     """
 
     name: ClassVar[str] = "hk"
@@ -196,39 +211,3 @@ def reference_tendency(
     dv[1:-1] = -(q[1:] - q[:-1]) / dx - du[1:-1] + f[1:-1]
     return du, dv, float(q[-1] - q[0])
 
-
-def reference_exchange_2d(
-    u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dx: float, p: Params, use_max: bool = False
-) -> np.ndarray:
-    """2-D ``gamma*max(alpha - G, 0)*v`` (``G``: upwind ``|grad u|`` or the largest axis slope)."""
-    from grainflow.models.discrete import reference_drops_2d
-
-    d = np.maximum(reference_drops_2d(u, kinds), 0.0)  # walls (-inf) give no slope
-    gx, gy = np.maximum(d[0], d[1]) / dx, np.maximum(d[2], d[3]) / dx
-    g = np.maximum(gx, gy) if use_max else np.sqrt(gx * gx + gy * gy)
-    du = np.zeros_like(u)
-    du[1:-1, 1:-1] = np.where(kinds[1:-1, 1:-1] == 1, p.gamma * np.maximum(p.alpha - g, 0.0)
-                              * v[1:-1, 1:-1], 0.0)
-    return du
-
-
-def reference_tendency_2d(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dx: float, p: Params,
-    use_max: bool = False,
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """2-D HK, ``beta*div(v*grad u)`` in upwind flux form, in NumPy: ``(du, dv, outflow)``."""
-    from grainflow.models.discrete import neighbours
-
-    du = reference_exchange_2d(u, v, kinds, dx, p, use_max)
-    uc, vc = u[1:-1, 1:-1], v[1:-1, 1:-1]
-    act = kinds[1:-1, 1:-1] == 1
-    net = np.zeros_like(uc)
-    out = 0.0
-    for un, vn, kn in zip(neighbours(u), neighbours(v), neighbours(kinds), strict=True):
-        g = np.where(kn == 2, 0.0, uc - un) / dx  # downhill slope toward the neighbour
-        q = p.beta * g * np.where(g > 0, vc, vn)  # per unit face length, upwind
-        net += q
-        out += float(q[act & (kn == 0) & (g > 0)].sum())
-    dv = np.zeros_like(v)
-    dv[1:-1, 1:-1] = np.where(act, -net / dx - du[1:-1, 1:-1] + f[1:-1, 1:-1], 0.0)
-    return du, dv, out * dx

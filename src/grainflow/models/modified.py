@@ -59,9 +59,10 @@ __all__ = ["ModifiedModel", "reference_tendency"]
 class ModifiedModel:
     """Modified model (2.4)-(2.5), upwind advection, SSPRK2 (see the module Notes).
 
-    On a 2-D table: (8.5)-(8.6) with ``gamma*(alpha - |grad u|)*v`` as the exchange,
-    ``beta*grad u . grad v`` upwinded over the four faces
-    (:func:`grainflow.kernels.continuum2d.modified_tendency`).
+    On a 2-D table: (8.5)-(8.6) with ``gamma*(alpha - G)*v`` as the exchange (``G`` of
+    :mod:`grainflow.kernels.gradient2d`), ``beta*grad u . grad v`` upwinded over the four faces
+    and a node no neighbour is higher than (an apex, a ridge) drained down every falling
+    direction (:func:`grainflow.kernels.continuum2d.modified_tendency`).
     """
 
     name: ClassVar[str] = "modified"
@@ -114,25 +115,3 @@ def reference_tendency(
     dv[1:-1] = p.beta / dx**2 * np.where(fed, adv, -drain) - du[1:-1] + f[1:-1]
     out = max(u[1] - u[0], 0.0) * v[1] + max(u[-2] - u[-1], 0.0) * v[-2]
     return du, dv, float(p.beta * out / dx)
-
-
-def reference_tendency_2d(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dx: float, p: Params,
-    use_max: bool = False,
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """2-D (8.5)-(8.6), ``beta*grad u . grad v`` upwinded, in NumPy: ``(du, dv, outflow)``."""
-    from grainflow.models.discrete import neighbours
-    from grainflow.models.hk import reference_exchange_2d
-
-    du = reference_exchange_2d(u, v, kinds, dx, p, use_max)
-    uc, vc = u[1:-1, 1:-1], v[1:-1, 1:-1]
-    act = kinds[1:-1, 1:-1] == 1
-    adv = np.zeros_like(uc)
-    out = 0.0
-    for un, vn, kn in zip(neighbours(u), neighbours(v), neighbours(kinds), strict=True):
-        rise = np.where(kn == 2, 0.0, np.maximum(un - uc, 0.0))
-        adv += rise * (vn - vc)
-        out += float(((uc - un) * vc)[act & (kn == 0) & (uc > un)].sum())
-    dv = np.zeros_like(v)
-    dv[1:-1, 1:-1] = np.where(act, p.beta / dx**2 * adv - du[1:-1, 1:-1] + f[1:-1, 1:-1], 0.0)
-    return du, dv, p.beta * out
