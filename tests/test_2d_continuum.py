@@ -166,8 +166,8 @@ def test_hk_rolling_layer_on_the_axes_of_a_disk() -> None:
     it 1.3-1.7 times too thick with depleted bands beside them (docs/2d.md)."""
     sc, ds = _disk("hk", 40, 8.0)
     axes, rings, _ = _disk_errors(sc, ds, 2.0)
-    assert np.abs(axes - 1).max() < 0.10, axes  # measured 0.954-1.014
-    assert np.abs(rings - 1).max() < 0.10, rings  # measured 1.033-1.087 (n = 100: 1.01-1.04)
+    assert np.abs(axes - 1).max() < 0.10, axes  # measured 0.975-1.069 (n = 100: 0.984-0.996)
+    assert np.abs(rings - 1).max() < 0.10, rings  # measured 1.032-1.085 (n = 100: 1.011-1.038)
     assert np.abs(ds["ledger_error"].values).max() < 1e-12  # type: ignore[attr-defined]
     assert False not in property_report(ds).values()
 
@@ -184,7 +184,7 @@ def test_modified_on_a_disk_approaches_its_stationary_cone() -> None:
         assert False not in property_report(ds).values()
         centre = ds["v"].values[:, n // 2, n // 2]  # type: ignore[attr-defined]
         assert centre.max() < sc.grid.dx  # the apex holds f*dx/(4*alpha*beta), not f*t
-    assert errors[1] < errors[0] and np.log2(errors[0] / errors[1]) > 0.6  # measured 0.77
+    assert errors[1] < errors[0] and np.log2(errors[0] / errors[1]) > 0.6  # measured 0.76
     assert errors[1] < 0.06  # measured 0.052 (n = 80: 0.029)
 
 

@@ -9,10 +9,13 @@ directional derivative of a local reconstruction of ``u`` around the node:
 
 * along each of the eight mesh directions ``d`` (four axes, spacing ``dx``; four diagonals,
   spacing ``sqrt(2)*dx``) the one-sided downward slope
-  ``s_d = (u - u_d)/h_d + minmod(u - 2*u_d + u_2d, u_-d - 2*u + u_d)/(2*h_d)``: the upwind
-  difference with the second-order correction of a limited (ENO-2) one-sided derivative, which
-  the minmod limiter drops where the two second differences disagree in sign (a kink), and
-  which is left out where the stencil leaves the table;
+  ``s_d = (u - u_d)/h_d + L(u - 2*u_d + u_2d, u_-d - 2*u + u_d)/(2*h_d)``: the upwind difference
+  with the second-order correction of a limited one-sided derivative. ``L(a, b)`` is van Leer's
+  harmonic mean ``2*a*b/(a + b)`` of the two second differences where they have the same sign
+  and 0 where they do not (a kink); it is a smooth function of both, so the error of ``s_d``
+  does not switch from one side of a grid axis to the other, as the upwind choice of the
+  first-order difference, and a minmod choice of the smaller second difference, do. The
+  correction is left out where the stencil leaves the table;
 * in each of the eight octants between an axis direction ``a`` and a diagonal ``g`` the plane
   through the node with the downward slopes ``s_a``, ``s_g``: its steepest descent within the
   octant is ``sqrt(p**2 + q**2)`` with ``p = s_a``, ``q = sqrt(2)*s_g - s_a`` when that
@@ -65,12 +68,11 @@ _DI = np.array([d[1] for d in DIRECTIONS], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
-def _minmod(a: float, b: float) -> float:
-    """The argument of smaller magnitude if both have the same sign, else 0."""
-    if a > 0.0 and b > 0.0:
-        return a if a < b else b
-    if a < 0.0 and b < 0.0:
-        return a if a > b else b
+def _limited(a: float, b: float) -> float:
+    """The limited second difference: ``2*a*b/(a + b)`` (van Leer's harmonic mean) when ``a``
+    and ``b`` have the same sign, else 0."""
+    if a * b > 0.0:
+        return 2.0 * a * b / (a + b)
     return 0.0
 
 
@@ -112,7 +114,8 @@ def _ray(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int, d:
     drop = c - un
     # an active node is never on the border, so the node beyond it and the opposite one exist
     if kinds[kn + dk, i_n + di] == ACTIVE and kinds[k - dk, i - di] == ACTIVE:
-        drop += 0.5 * _minmod(c - 2.0 * un + u[kn + dk, i_n + di], u[k - dk, i - di] - 2.0 * c + un)
+        drop += 0.5 * _limited(c - 2.0 * un + u[kn + dk, i_n + di],
+                               u[k - dk, i - di] - 2.0 * c + un)
     return drop / h
 
 

@@ -35,9 +35,11 @@ def _shifted(a: np.ndarray, dk: int, di: int, fill: float) -> np.ndarray:
     return p[_PAD + dk: _PAD + dk + ny, _PAD + di: _PAD + di + nx]
 
 
-def _minmod(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _limited(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Van Leer's harmonic mean ``2*a*b/(a + b)`` where ``a*b > 0``, else 0."""
     both = a * b > 0.0
-    return np.where(both, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(both, 2.0 * a * b / np.where(both, a + b, 1.0), 0.0)
 
 
 def _axis_drop(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, d: int) -> np.ndarray:
@@ -58,7 +60,7 @@ def _ray(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, d: int) -> np.ndar
     un = _shifted(u, dk, di, 0.0)
     second = ((kn == ACTIVE) & (_shifted(kinds, 2 * dk, 2 * di, SINK) == ACTIVE)
               & (_shifted(kinds, -dk, -di, SINK) == ACTIVE))
-    corr = 0.5 * _minmod(u - 2.0 * un + _shifted(u, 2 * dk, 2 * di, 0.0),
+    corr = 0.5 * _limited(u - 2.0 * un + _shifted(u, 2 * dk, 2 * di, 0.0),
                          _shifted(u, -dk, -di, 0.0) - 2.0 * u + un)
     drop = (u - un) + np.where(second, corr, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
