@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels.continuum1d import TIE_RTOL
-from grainflow.kernels.gradient2d import AXIS, edge_drop, slope
+from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
 
 __all__ = ["exchange_rate", "hk_tendency", "modified_tendency", "reach", "transport_rate"]
 
@@ -190,7 +190,7 @@ def transport_rate(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, reach: n
                 elif d < -eps:
                     rises -= d
             total = drops if downhill or rises == 0.0 else rises
-            steepest = slope(u, kinds, edges, k, i, dx, AXIS)
+            steepest = axis_drop(u, kinds, edges, k, i) / dx
             ex = gamma * reach[k, i] * max(alpha - steepest, 0.0)
             worst = max(worst, c * total + ex)
     return worst

@@ -52,7 +52,11 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["AXIS", "DIRECTIONS", "NORM", "SQRT2", "edge_drop", "slope"]
+# These functions are inlined into the kernels of grainflow.kernels.continuum2d, whose numba
+# cache is keyed on that file: after editing this one, remove the cached kernels
+# (src/grainflow/kernels/__pycache__/continuum2d.*.nb[ic]) or they keep the old code.
+
+__all__ = ["AXIS", "DIRECTIONS", "NORM", "SQRT2", "axis_drop", "edge_drop", "slope"]
 
 #: The two ways to take ``G`` (see the module notes).
 NORM, AXIS = 0, 1
@@ -134,12 +138,18 @@ def _octant(sa: float, sg: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def axis_drop(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int) -> float:
+    """The steepest first-order axis drop at node ``(k, i)``, ``>= 0`` (``G`` of ``AXIS``
+    times ``dx``, and a lower bound of ``G`` under ``NORM``)."""
+    return max(0.0, _edge_drop(u, kinds, edges, k, i, 0), _edge_drop(u, kinds, edges, k, i, 2),
+               _edge_drop(u, kinds, edges, k, i, 4), _edge_drop(u, kinds, edges, k, i, 6))
+
+
+@njit(cache=True, inline="always")
 def slope(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int, dx: float,
           gradient: int) -> float:
     """``G`` at the active node ``(k, i)`` (see the module notes), ``>= 0``."""
-    # the first-order axis drops: AXIS, and the floor of NORM
-    g = max(0.0, _edge_drop(u, kinds, edges, k, i, 0), _edge_drop(u, kinds, edges, k, i, 2),
-            _edge_drop(u, kinds, edges, k, i, 4), _edge_drop(u, kinds, edges, k, i, 6))
+    g = axis_drop(u, kinds, edges, k, i)  # AXIS, and the floor of NORM
     if gradient == AXIS:
         return g / dx
     s0 = _ray(u, kinds, edges, k, i, 0)
@@ -153,3 +163,4 @@ def slope(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int, d
     g = max(g, _octant(s0, s1), _octant(s0, s7), _octant(s2, s1), _octant(s2, s3))
     g = max(g, _octant(s4, s3), _octant(s4, s5), _octant(s6, s5), _octant(s6, s7))
     return g / dx
+
