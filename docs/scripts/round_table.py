@@ -10,6 +10,7 @@ only the public API, so the same file measures any version of grainflow.
     python docs/scripts/round_table.py hk --n 50,100,200 --t-end 8
     python docs/scripts/round_table.py hk --n 100 --cfl 0.45
     python docs/scripts/round_table.py hk --n 100 --radius 0.475
+    python docs/scripts/round_table.py hk --n 100 --mask              # a mask file's edge
     python docs/scripts/round_table.py hk --n 100 --save before.nc   # keep the result
     python docs/scripts/round_table.py --figure docs/figures/hk-round-table.png \\
         --before before.nc --after after.nc
@@ -27,15 +28,24 @@ import numpy as np
 RADIUS = 0.48
 
 
-def run(model: str, n: int, t_end: float, cfl: float | None) -> Any:
-    """``model`` on the round table from an empty one under ``f = 1`` until ``t_end``."""
+def run(model: str, n: int, t_end: float, cfl: float | None, mask: bool = False) -> Any:
+    """``model`` on the round table from an empty one under ``f = 1`` until ``t_end``; with
+    ``mask`` the table is read from a ``.npy`` mask of the same disk instead of an expression."""
+    import tempfile
+    from pathlib import Path
+
     from grainflow.scenario import Scenario
     from grainflow.simulation import simulate
 
+    table = f"(x - 0.5)**2 + (y - 0.5)**2 < {RADIUS}**2"
+    if mask:
+        x = np.linspace(0.0, 1.0, n + 1)
+        xx, yy = np.meshgrid(x, x)
+        table = str(Path(tempfile.mkdtemp()) / "disk.npy")
+        np.save(table, ((xx - 0.5) ** 2 + (yy - 0.5) ** 2 < RADIUS**2).astype(float))
     data: dict[str, Any] = {
         "model": {"name": model},
-        "grid": {"length": [1.0, 1.0], "n": [n, n],
-                 "table": f"(x - 0.5)**2 + (y - 0.5)**2 < {RADIUS}**2"},
+        "grid": {"length": [1.0, 1.0], "n": [n, n], "table": table},
         "initial": {"u": "0", "v": "0"},
         "source": {"f": "1.0"},
         "run": {"t_end": t_end, "save_every": t_end / 4},
@@ -118,6 +128,8 @@ def main() -> None:
     parser.add_argument("--t-end", type=float, default=8.0)
     parser.add_argument("--cfl", type=float, default=None)
     parser.add_argument("--radius", type=float, default=RADIUS)
+    parser.add_argument("--mask", action="store_true",
+                        help="read the table from a .npy mask (its edge at the sink nodes)")
     parser.add_argument("--save", default=None, help="write the (last) result to this .nc")
     parser.add_argument("--figure", default=None)
     parser.add_argument("--before", default=None)
@@ -131,7 +143,7 @@ def main() -> None:
         return
     for n in (int(s) for s in args.n.split(",")):
         start = time.perf_counter()
-        ds = run(args.model, n, args.t_end, args.cfl)
+        ds = run(args.model, n, args.t_end, args.cfl, args.mask)
         m = measure(ds)
         print(f"{args.model} n={n} t={args.t_end:g} cfl={args.cfl or 0.9:g}: "
               + " ".join(f"{k}={val:.4g}" for k, val in m.items())
