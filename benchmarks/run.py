@@ -323,19 +323,48 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 READINGS = ("checks", "strong", "bound")
 
 
+class ModelStep:
+    """One step of a model from its own methods: its step, or the stages of its SSP scheme
+    (the step the compiled loop makes, bit for bit: ``tests/test_registry.py``)."""
+
+    def __init__(self, model: Any, shape: tuple[int, ...]) -> None:
+        from grainflow import stepping
+
+        self.model = model
+        self.discrete = model.kind == "discrete"
+        self.stages = stepping.SCHEMES[getattr(model, "scheme", "euler")]
+        self.bound = math.inf
+        self.du, self.dv = np.zeros(shape), np.zeros(shape)
+
+    def __call__(self, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float,
+                 u_new: np.ndarray, v_new: np.ndarray) -> float:
+        from grainflow.kernels.stages import ssp_stage
+
+        if self.discrete:
+            return float(self.model.step(u, v, f, dt, u_new, v_new, self.bound))
+        out, cu, cv = 0.0, u, v
+        for a, b in self.stages:
+            rate = self.model.tendency(cu, cv, f, self.du, self.dv)
+            ssp_stage(a, b, dt, u.reshape(-1), v.reshape(-1), cu.reshape(-1), cv.reshape(-1),
+                      self.du.reshape(-1), self.dv.reshape(-1), u_new.reshape(-1),
+                      v_new.reshape(-1))
+            out, cu, cv = b * (out + dt * rate), u_new, v_new
+        return out
+
+
 class FixedRun:
-    """Fixed steps of one scenario, made as the stepper makes them (``stepping._Advance``)."""
+    """Fixed steps of one scenario, made as the stepper makes them (:class:`ModelStep`)."""
 
     def __init__(self, scenario: Any) -> None:
         from grainflow import stepping
         from grainflow.simulation import prepare
 
-        self.model, state, control = prepare(scenario)
+        self.model, state, _ = prepare(scenario)
         self.scenario, self.grid = scenario, scenario.grid
         self.u0, self.v0, self.max_bound = state.u, state.v, state.max_bound
         source = scenario.source()
         self.f = source.at(0.0)
-        self.advance = stepping._Advance(self.model, state.u.shape, control.scheme)
+        self.advance = ModelStep(self.model, state.u.shape)
         if source.is_zero:  # the level of Property 5.1, passed when nothing pours
             self.advance.bound = state.max_bound
         self.check, self.enforce, self.tol, _ = stepping.step_check(self.model, state, source,
@@ -355,7 +384,7 @@ class FixedRun:
             return rate <= 0.0 or dt <= dx * dx / (p.beta * rate)
         su, sv = np.empty_like(u), np.empty_like(v)
         cu, cv = u, v
-        for a, b in adv.stages:  # the stages of _Advance, each forward Euler part checked
+        for a, b in adv.stages:  # the stages of the scheme, each forward Euler part checked
             if dt > model.stable_step(cu, cv):  # monotone at the state it starts from
                 return False
             model.tendency(cu, cv, self.f, adv.du, adv.dv)
@@ -679,10 +708,8 @@ def section_threads(args: argparse.Namespace) -> list[Row]:
 
 
 def python_loop_run(scenario: Any) -> tuple[int, float]:
-    """``(steps, seconds)`` of a run with every step in the stepper's Python loop.
-
-    ``Control(compiled=False)``: the loop that time-dependent sources and 2-D tables use; for
-    a 1-D continuum model it is what the compiled loop saves.
+    """``(steps, seconds)`` of a run that hands every step back to Python (``burst=1``): what
+    stretches of steps in the compiled loop save.
     """
     import dataclasses
 
@@ -690,7 +717,7 @@ def python_loop_run(scenario: Any) -> tuple[int, float]:
     from grainflow.simulation import prepare
 
     model, state, control = prepare(scenario)
-    control = dataclasses.replace(control, compiled=False)
+    control = dataclasses.replace(control, burst=1)
     start = time.perf_counter()
     stepping.evolve(model, state, scenario.source(), scenario.grid, control, lambda s: None)
     return state.steps, time.perf_counter() - start

@@ -1,23 +1,20 @@
-"""The adaptive accept/reject loop, in one place, for every model.
+"""The adaptive accept/reject loop of every model: Python between events, the steps compiled.
 
 Each step is proposed as ``cfl * model.stable_step(u, v)`` (never more than the user's ``dt``,
 never past the next saved time), taken, and checked against the properties the model
 guarantees (Section 5). A step that fails the check is halved and retried (Remark 4.1); a step
 that still fails after ``max_halvings`` halvings stops the run with :class:`StepFailure`, and so
 do a step too small to change ``t`` and a cumulative inflow or outflow that is no longer a
-finite number. Since
-every step starts again from the stable step, the step size cannot shrink toward zero over a
-run, and the loop stops by itself at the static state (the rolling layer is gone and no source
-pours, or a full step changes nothing).
+finite number. Since every step starts again from the stable step, the step size cannot shrink
+toward zero over a run, and the loop stops by itself at the static state (the rolling layer is
+gone and no source pours, or a full step changes nothing).
 
-Continuum models are advanced by an explicit strong-stability-preserving Runge-Kutta scheme,
-given as data in :data:`SCHEMES` (Shu-Osher form).
-
-A 1-D continuum model (one that names its compiled kernel in ``kernel_1d``) under a source that
-does not change in time is advanced by the same loop compiled (:data:`grainflow.kernels.ssp1d.
-ADVANCE`), in stretches of at most :data:`BURST` steps between the points where this loop emits
-frames, reports progress and asks ``should_stop``; it makes the same steps to the last bit.
-``Control(compiled=False)`` keeps every step in Python.
+The steps themselves are made by the compiled loop of the model's family
+(:mod:`grainflow.kernels.loop`), the only place the loop is written; :func:`evolve` hands it
+stretches of steps and, between them, emits the saved frames, reports progress and asks
+``should_stop`` (where checkpoints are written). Continuum models are advanced by an explicit
+strong-stability-preserving Runge-Kutta scheme, given as data in :data:`SCHEMES` (Shu-Osher
+form).
 """
 
 from __future__ import annotations
@@ -30,8 +27,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from grainflow.kernels import checks, loop, ssp1d, stencil_codegen
-from grainflow.kernels.stages import ssp_stage
+from grainflow.kernels import checks, loop, stencil_codegen
 from grainflow.scenario import Source
 
 __all__ = [
@@ -56,7 +52,7 @@ _ENFORCE_BITS = {
     "slope": checks.ENFORCE_SLOPE,
     "max_height": checks.ENFORCE_MAX,
 }
-LIMITER_FAILED = 99
+LIMITER_FAILED = loop.LIMITER_FAILED
 _MESSAGES = {**checks.MESSAGES, LIMITER_FAILED: "the inflow limiter did not settle"}
 
 
@@ -90,7 +86,6 @@ class Control:
     max_steps: int | None = None
     max_halvings: int = 40
     scheme: str = "euler"
-    compiled: bool = True  # let 1-D continuum models run in the compiled loop
     burst: int | None = None  # most steps between two calls of should_stop (None: automatic)
 
 
@@ -101,38 +96,6 @@ class Outcome:
     status: str
     static_time: float | None = None
     extra: dict[str, float] = field(default_factory=dict)
-
-
-class _Advance:
-    """Advance ``(u, v)`` by ``dt`` for either kind of model, without allocating."""
-
-    def __init__(self, model: Any, shape: tuple[int, ...], scheme: str) -> None:
-        self.model = model
-        self.discrete = model.kind == "discrete"
-        self.stages = SCHEMES[scheme]
-        self.bound = math.inf  # the level of Property 5.1, for models that limit toward it
-        if not self.discrete:
-            self.du, self.dv = np.zeros(shape), np.zeros(shape)
-
-    def __call__(
-        self, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float,
-        u_new: np.ndarray, v_new: np.ndarray,
-    ) -> float:
-        model = self.model
-        if self.discrete:
-            return float(model.step(u, v, f, dt, u_new, v_new, self.bound))
-        outflow = 0.0
-        cu, cv = u, v
-        flat = (u.reshape(-1), v.reshape(-1), u_new.reshape(-1), v_new.reshape(-1),
-                self.du.reshape(-1), self.dv.reshape(-1))
-        for a, b in self.stages:
-            rate = model.tendency(cu, cv, f, self.du, self.dv)
-            # stage = a*y0 + b*(y + dt*L(y)), written into (u_new, v_new)
-            ssp_stage(a, b, dt, flat[0], flat[1], cu.reshape(-1), cv.reshape(-1), flat[4],
-                      flat[5], flat[2], flat[3])
-            outflow = b * (outflow + dt * rate)
-            cu, cv = u_new, v_new
-        return outflow
 
 
 class StepCheck(NamedTuple):
@@ -216,30 +179,17 @@ def evolve(
     StepFailure
         If no valid step can be made; every frame before it has been passed to ``on_frame``.
     """
-    params = model.params  # type: ignore[attr-defined]
-    dx = grid.dx  # type: ignore[attr-defined]
     save = control.save_times
-    advance = _Advance(model, state.u.shape, control.scheme)
-    if source.is_zero:
-        advance.bound = state.max_bound
-    check, enforce, tol, still = step_check(model, state, source, grid)
-    u_new, v_new = np.empty_like(state.u), np.empty_like(state.v)
+    bound = state.max_bound if source.is_zero else math.inf  # Property 5.1, for the limiter
+    _check, enforce, tol, still = step_check(model, state, source, grid)
     info = np.zeros(8)
-    measure = grid.cell_measure  # type: ignore[attr-defined]
     t_last = save[-1]
-
     # what a source that does not change pours per unit time and area, summed once
     fixed_sum = None
     if not source.time_dependent:
         fixed_sum = float(grid.interior_sum(source.at(0.0)))  # type: ignore[attr-defined]
-    kernel = getattr(model, "kernel_1d", None) if state.u.ndim == 1 else None
-    fast = None
-    if kernel is not None and control.compiled and fixed_sum is not None:
-        fast = _Compiled(kernel, params, dx, control, state, enforce, tol, still, source,
-                         float(measure), fixed_sum)
-    family = getattr(model, "loop_family", None)
-    burst = _Burst(family(), control, state, enforce, tol, still, advance.bound, source,
-                   float(measure), fixed_sum, u_new, v_new) if family is not None else None
+    burst = _Burst(model.loop_family(), control, state, enforce, tol, still,  # type: ignore
+                   bound, source, float(grid.cell_measure), fixed_sum)  # type: ignore
 
     while True:
         while state.next_save < len(save) and state.t >= save[state.next_save] - 1e-12 * t_last:
@@ -251,78 +201,17 @@ def evolve(
             return Outcome("max_steps")
         if should_stop is not None and should_stop(state):
             return Outcome("stopped")
-        target = save[state.next_save]
-        if fast is not None:
-            t_before, steps_before = state.t, state.steps
-            status = fast.run(state, target, 1e-12 * t_last, info)
-            if on_progress is not None:
-                on_progress(state)
-            if status == ssp1d.FAILED:
-                raise _failure(state, grid, int(info[6]), info, state.dt)
-            if status == ssp1d.STATIC:
-                return _static_tail(state, save, on_frame, fast.static_time)
-            if state.t <= t_before and state.steps > steps_before:
-                raise _stalled(state, grid, state.dt)
-            _check_ledger(state, state.inflow, state.outflow)
-            continue
-        if burst is not None:
-            status = burst.run(state, target, 1e-12 * t_last, info)
-            if on_progress is not None:
-                on_progress(state)
-            if status == loop.FAILED:
-                raise _failure(state, grid, int(info[6]), info, state.dt)
-            if status == loop.NONFINITE:
-                _check_ledger(state, *((info[7], 0.0) if info[6] == 0.0 else (0.0, info[7])))
-            if status == loop.STALLED:
-                raise _stalled(state, grid, state.dt)
-            if status == loop.STATIC:
-                return _static_tail(state, save, on_frame, burst.static_time)
-            continue
-        f = source.at(state.t)
-        dt_stable = control.cfl * model.stable_step(state.u, state.v)  # type: ignore[attr-defined]
-        if control.dt_max is not None:
-            dt_stable = min(dt_stable, control.dt_max)
-        dt = min(dt_stable, target - state.t)
-        if target - state.t - dt <= 1e-12 * t_last:  # no sliver before a saved time: land on it
-            dt = target - state.t
-        for _attempt in range(control.max_halvings + 1):
-            outflow = advance(state.u, state.v, f, dt, u_new, v_new)
-            if outflow < 0.0:
-                code = LIMITER_FAILED
-            else:
-                code = check(
-                    state.u, state.v, u_new, v_new, dx, params.alpha, state.max_bound, tol,
-                    enforce, info,
-                )
-            if code == checks.OK:
-                break
-            state.rejected += 1
-            dt *= 0.5
-        else:
-            raise _failure(state, grid, code, info, dt * 2)
-        inflow = state.inflow
-        if not source.is_zero:
-            total = fixed_sum if fixed_sum is not None else grid.interior_sum(f)  # type: ignore
-            inflow += dt * measure * float(total)
-        _check_ledger(state, inflow, state.outflow + outflow)
-        t_new = target if dt >= target - state.t else state.t + dt
-        if t_new <= state.t:
-            raise _stalled(state, grid, dt)
-        state.inflow = inflow
-        state.outflow += outflow
-        full = dt >= dt_stable
-        state.t = t_new
-        state.u, u_new = u_new, state.u
-        state.v, v_new = v_new, state.v
-        state.dt = dt
-        state.steps += 1
-        if on_progress is not None and state.steps % 64 == 0:
+        status = burst.run(state, save[state.next_save], 1e-12 * t_last, info)
+        if on_progress is not None:
             on_progress(state)
-        vmax = info[5]
-        gone = source.is_zero and vmax <= tol
-        frozen = full and info[2] <= still and info[3] <= still
-        if gone or frozen:
-            return _static_tail(state, save, on_frame, state.t)
+        if status == loop.FAILED:
+            raise _failure(state, grid, int(info[6]), info, state.dt)
+        if status == loop.NONFINITE:
+            _check_ledger(state, *((info[7], 0.0) if info[6] == 0.0 else (0.0, info[7])))
+        if status == loop.STALLED:
+            raise _stalled(state, grid, state.dt)
+        if status == loop.STATIC:
+            return _static_tail(state, save, on_frame, burst.static_time)
 
 
 def _failure(state: RunState, grid: Any, code: int, info: np.ndarray, dt: float) -> StepFailure:
@@ -365,47 +254,6 @@ def _static_tail(state: RunState, save: tuple[float, ...], on_frame: Callable[[R
     return Outcome("static", static_time=static_time)
 
 
-class _Compiled:
-    """Runs stretches of :func:`evolve`'s loop in the model's compiled loop (``ssp1d.ADVANCE``)."""
-
-    def __init__(self, kernel: tuple[int, float], params: Any, dx: float, control: Control,
-                 state: RunState, enforce: int, tol: float, still: float, source: Source,
-                 measure: float, source_sum: float) -> None:
-        self.code, self.coef = kernel
-        self.params, self.dx, self.control = params, dx, control
-        self.enforce, self.tol, self.still = enforce, tol, still
-        self.f = np.ascontiguousarray(source.at(0.0), dtype=float)
-        self.source_zero = source.is_zero
-        self.measure = measure
-        self.source_sum = source_sum
-        self.stages = np.array(SCHEMES[control.scheme], dtype=float).reshape(-1, 2)
-        self.work = np.empty((6, state.u.shape[0]))
-        self.scratch = np.empty(state.u.shape[0] + 1)
-        self.ledger = np.zeros(7)
-        self.static_time = math.nan
-
-    def run(self, state: RunState, target: float, t_tol: float, info: np.ndarray) -> int:
-        """Advance ``state`` toward ``target``; returns the compiled loop's status."""
-        c, p = self.control, self.params
-        limit = state.steps + BURST
-        if c.max_steps is not None:
-            limit = min(limit, c.max_steps)
-        ledger = self.ledger
-        ledger[:6] = (state.t, state.dt, state.steps, state.rejected, state.inflow,
-                      state.outflow)
-        status = int(ssp1d.ADVANCE[self.code](
-            state.u, state.v, self.f, self.dx, p.alpha, self.coef, p.gamma,
-            self.stages, target, t_tol, c.cfl, math.inf if c.dt_max is None else c.dt_max,
-            c.max_halvings, limit, state.max_bound, self.tol, self.still, self.enforce,
-            self.source_zero, self.measure, self.source_sum, self.work, self.scratch, info, ledger,
-        ))
-        state.t, state.dt = float(ledger[0]), float(ledger[1])
-        state.steps, state.rejected = int(ledger[2]), int(ledger[3])
-        state.inflow, state.outflow = float(ledger[4]), float(ledger[5])
-        self.static_time = float(ledger[6])
-        return status
-
-
 class _Burst:
     """Runs stretches of :func:`evolve`'s loop in the compiled loop of the model's family
     (:data:`grainflow.kernels.loop.ADVANCE`): up to the next saved time, or :data:`BURST` steps,
@@ -413,8 +261,8 @@ class _Burst:
 
     def __init__(self, family: tuple[int, tuple[float, ...], tuple[np.ndarray, ...]],
                  control: Control, state: RunState, enforce: int, tol: float, still: float,
-                 bound: float, source: Source, measure: float, source_sum: float | None,
-                 u_new: np.ndarray, v_new: np.ndarray) -> None:
+                 bound: float, source: Source, measure: float,
+                 source_sum: float | None) -> None:
         self.code, self.prm, self.ws = family
         self.control, self.source = control, source
         self.enforce, self.tol, self.still, self.bound = enforce, tol, still, bound
@@ -422,7 +270,7 @@ class _Burst:
         self.source_sum = 0.0 if source_sum is None else source_sum
         self.timed = source.time_dependent
         self.f = np.ascontiguousarray(source.at(0.0), dtype=float)
-        self.u_new, self.v_new = u_new, v_new
+        self.u_new, self.v_new = np.empty_like(state.u), np.empty_like(state.v)
         cells = int(np.prod(state.u.shape))
         self.burst = 1 if self.timed else max(1, min(BURST, _BURST_CELLS // cells))
         if control.burst is not None:

@@ -3,9 +3,8 @@
 Each model is written once, as a function of one node and its two neighbours (``_hk_node``,
 ``_modified_node``, ``_bcre_node``); its tendency kernel (:data:`TENDENCY`) loops it over the
 interior, and :func:`ssp_stage` fuses it with one stage of the explicit SSP Runge-Kutta schemes
-that advance these models (the stepper's compiled loop, :mod:`grainflow.kernels.ssp1d`, calls
-it). A model
-is named by its code (:data:`HK`, :data:`MODIFIED`, :data:`BCRE`) and one transport
+that advance these models (the stepper's compiled loop, :mod:`grainflow.kernels.loop`, calls
+it). A model is named by its code (:data:`HK`, :data:`MODIFIED`, :data:`BCRE`) and one transport
 coefficient ``coef``: ``beta`` for HK and the modified model, the grain speed ``s`` for BCRE.
 
 The edge nodes ``0`` and ``n`` hold ``u = v = 0``: their derivatives are zero, and the flux that

@@ -34,7 +34,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from grainflow.kernels import checks, discrete1d, discrete2d, rates, stencil_codegen
+from grainflow.kernels import (
+    checks,
+    continuum1d,
+    continuum2d,
+    discrete1d,
+    discrete2d,
+    rates,
+    stages,
+    stencil_codegen,
+)
 
 __all__ = ["ADVANCE", "FAILED", "FAMILIES", "LIMIT", "LIMITER_FAILED", "NONFINITE", "REACHED",
            "STALLED", "STATIC", "control"]
@@ -48,6 +57,7 @@ LIMITER_FAILED = 99
 # the families of models the loop knows, by code
 PAPER_1D, CONSERVATIVE_1D, PAPER_2D = 1, 2, 3
 PAPER_8, PAPER_16, CONSERVATIVE_4, CONSERVATIVE_8, CONSERVATIVE_16 = 4, 5, 6, 7, 8
+HK_1D, MODIFIED_1D, BCRE_1D, HK_2D, MODIFIED_2D = 9, 10, 11, 12, 13
 
 #: ``code: (what, prm, ws)`` of every family: its parameters and workspace, in order.
 FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
@@ -63,6 +73,12 @@ FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     **{code: (f"discrete-conservative, 2-D, {d} directions", ("dx", "alpha", "beta", "gamma"),
               ("kinds", "opn", "vs", "edges", "rows"))
        for code, d in ((CONSERVATIVE_4, 4), (CONSERVATIVE_8, 8), (CONSERVATIVE_16, 16))},
+    **{code: (f"{name}, 1-D", ("dx", "alpha", "coef", "gamma"),
+              ("u_mid", "v_mid", "scratch", "stages"))
+       for code, name in ((HK_1D, "hk"), (MODIFIED_1D, "modified"), (BCRE_1D, "bcre"))},
+    **{code: (f"{name}, 2-D", ("dx", "alpha", "beta", "gamma", "gradient"),
+              ("kinds", "edges", "reach", "rows", "du", "dv", "stages"))
+       for code, name in ((HK_2D, "hk"), (MODIFIED_2D, "modified"))},
 }
 
 # the stencil kernels, written out when this module is imported (compiled when first called)
@@ -104,6 +120,65 @@ def _with_rate(dt: float, worst_dt: float, rate: float, dx: float, alpha: float,
     return min(dt, max(dx * dx / (beta * rate), worst_dt))
 
 
+@njit(cache=True, inline="always")
+def _line(code: int) -> int:
+    """The model code of :mod:`grainflow.kernels.continuum1d` of a 1-D continuum family."""
+    if code == HK_1D:
+        return continuum1d.HK
+    if code == MODIFIED_1D:
+        return continuum1d.MODIFIED
+    return continuum1d.BCRE
+
+
+@njit(cache=True, inline="always")
+def _line_step(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float,
+               u_new: np.ndarray, v_new: np.ndarray, ws: Any, prm: Any) -> float:
+    """One step of a 1-D continuum model: the stages of its SSP scheme, each from the last
+    one's output, the last into ``(u_new, v_new)``; returns the outflow of the step."""
+    dx, alpha, coef, gamma = prm[0], prm[1], prm[2], prm[3]
+    u_mid, v_mid, _scratch, scheme = ws
+    count = scheme.shape[0]
+    outflow = 0.0
+    cu, cv = u, v
+    for k in range(count):
+        a, b = scheme[k, 0], scheme[k, 1]
+        last = (count - 1 - k) % 2 == 0  # the outputs alternate, the last into u_new
+        ou = u_new if last else u_mid
+        ov = v_new if last else v_mid
+        rate = continuum1d.ssp_stage(model, a, b, dt, u, v, cu, cv, f, dx, alpha, coef, gamma,
+                                     ou, ov)
+        outflow = b * (outflow + dt * rate)
+        cu, cv = ou, ov
+    return outflow
+
+
+@njit(cache=True, inline="always")
+def _plane_step(hk: bool, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float,
+                u_new: np.ndarray, v_new: np.ndarray, ws: Any, prm: Any) -> float:
+    """One step of a 2-D continuum model: its tendency, then the SSP stage, per stage."""
+    dx, alpha, beta, gamma, gradient = prm[0], prm[1], prm[2], prm[3], prm[4]
+    kinds, edges, reach, rows, du, dv, scheme = ws
+    size = u.size
+    u0, v0 = u.reshape(size), v.reshape(size)
+    un, vn = u_new.reshape(size), v_new.reshape(size)
+    fdu, fdv = du.reshape(size), dv.reshape(size)
+    outflow = 0.0
+    cu, cv = u, v
+    for k in range(scheme.shape[0]):
+        a, b = scheme[k, 0], scheme[k, 1]
+        if hk:
+            rate = continuum2d.hk_tendency(cu, cv, f, kinds, edges, reach, dx, alpha, beta,
+                                           gamma, gradient, du, dv, rows)
+        else:
+            rate = continuum2d.modified_tendency(cu, cv, f, kinds, edges, reach, dx, alpha,
+                                                 beta, gamma, gradient, du, dv, rows)
+        stages.ssp_stage(a, b, dt, u0, v0, cu.reshape(size), cv.reshape(size), fdu, fdv, un,
+                         vn)
+        outflow = b * (outflow + dt * rate)
+        cu, cv = u_new, v_new
+    return outflow
+
+
 def _entry(code: int) -> Any:
     """:data:`ADVANCE` of one family (``code`` a constant of the compiled loop)."""
 
@@ -129,45 +204,53 @@ def _entry(code: int) -> Any:
                 status = LIMIT
                 break
             # 1. the proposal: the model's stable step
-            if code == PAPER_1D or code == CONSERVATIVE_1D:
-                vmax = v.max()
-            elif code == PAPER_2D:
-                vmax = discrete2d.field_max(v, ws[4])
+            if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
+                dt = continuum1d.stable_step(_line(code), u, v, dx, alpha, prm[2], prm[3],
+                                             ws[2])
+            elif code == HK_2D or code == MODIFIED_2D:
+                rate = continuum2d.transport_rate(u, ws[0], ws[1], ws[2], dx, alpha, prm[3],
+                                                  prm[2], code == HK_2D)
+                dt = continuum1d.step_bound(rate, discrete2d.field_max(v, ws[3]), dx, prm[3])
             else:
-                vmax = discrete2d.field_max(v, ws[5] if code == PAPER_8 or code == PAPER_16
-                                            else ws[4])
-            if code == CONSERVATIVE_1D or code == CONSERVATIVE_4 or code == CONSERVATIVE_8 \
-                    or code == CONSERVATIVE_16:
-                worst = 1.0
-            else:
-                worst = prm[4]
-            dt, worst_dt, final = _discrete_bound(vmax, dx, alpha, prm[2], prm[3], worst)
-            if not final:
-                eps = 1e-9 * alpha * dx
-                if code == PAPER_1D:
-                    vs, ua, ub = ws
-                    discrete1d.deposit(u, v, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                    discrete1d.deposit(u, v, dt, dx, alpha, prm[3], eps, ub, vs)
-                    rate = rates.rate_paper_1d(ua, ub, v, dx, alpha)
+                if code == PAPER_1D or code == CONSERVATIVE_1D:
+                    vmax = v.max()
                 elif code == PAPER_2D:
-                    kinds, vs, ua, ub, rows = ws
-                    discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                    discrete2d.deposit(u, v, kinds, dt, dx, alpha, prm[3], eps, ub, vs)
-                    rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
-                elif code == PAPER_8:
-                    kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
-                    S8.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                    S8.deposit(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ub, vs)
-                    rate = S8.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb, sb)
-                elif code == PAPER_16:
-                    kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
-                    S16.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                    S16.deposit(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ub, vs)
-                    rate = S16.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb,
-                                          sb)
+                    vmax = discrete2d.field_max(v, ws[4])
                 else:
-                    rate = 0.0
-                dt = _with_rate(dt, worst_dt, rate, dx, alpha, prm[2], worst)
+                    vmax = discrete2d.field_max(v, ws[5] if code == PAPER_8 or code == PAPER_16
+                                                else ws[4])
+                if code == CONSERVATIVE_1D or code == CONSERVATIVE_4 or code == CONSERVATIVE_8 \
+                        or code == CONSERVATIVE_16:
+                    worst = 1.0
+                else:
+                    worst = prm[4]
+                dt, worst_dt, final = _discrete_bound(vmax, dx, alpha, prm[2], prm[3], worst)
+                if not final:
+                    eps = 1e-9 * alpha * dx
+                    if code == PAPER_1D:
+                        vs, ua, ub = ws
+                        discrete1d.deposit(u, v, 0.0, dx, alpha, prm[3], eps, ua, vs)
+                        discrete1d.deposit(u, v, dt, dx, alpha, prm[3], eps, ub, vs)
+                        rate = rates.rate_paper_1d(ua, ub, v, dx, alpha)
+                    elif code == PAPER_2D:
+                        kinds, vs, ua, ub, rows = ws
+                        discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, prm[3], eps, ua, vs)
+                        discrete2d.deposit(u, v, kinds, dt, dx, alpha, prm[3], eps, ub, vs)
+                        rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
+                    elif code == PAPER_8:
+                        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
+                        S8.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
+                        S8.deposit(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ub, vs)
+                        rate = S8.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb, sb)
+                    elif code == PAPER_16:
+                        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
+                        S16.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
+                        S16.deposit(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ub, vs)
+                        rate = S16.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb,
+                                              sb)
+                    else:
+                        rate = 0.0
+                    dt = _with_rate(dt, worst_dt, rate, dx, alpha, prm[2], worst)
             dt_stable = cfl * dt
             dt_stable = min(dt_stable, dt_max)
             dt = min(dt_stable, target - t)
@@ -178,7 +261,11 @@ def _entry(code: int) -> Any:
             out = 0.0
             beta, gamma = prm[2], prm[3]
             for _attempt in range(max_halvings + 1):
-                if code == PAPER_1D:
+                if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
+                    out = _line_step(_line(code), u, v, f, dt, u_new, v_new, ws, prm)
+                elif code == HK_2D or code == MODIFIED_2D:
+                    out = _plane_step(code == HK_2D, u, v, f, dt, u_new, v_new, ws, prm)
+                elif code == PAPER_1D:
                     out = discrete1d.step_paper(u, v, f, dt, dx, alpha, beta, gamma, u_new,
                                                 v_new, ws[0])
                 elif code == CONSERVATIVE_1D:
@@ -204,10 +291,12 @@ def _entry(code: int) -> Any:
                                                 gamma, bound, u_new, v_new, ws[2], ws[3], ws[4])
                 if out < 0.0:
                     code_check = LIMITER_FAILED
-                elif code == PAPER_1D or code == CONSERVATIVE_1D:
+                elif (code == PAPER_1D or code == CONSERVATIVE_1D or code == HK_1D
+                      or code == MODIFIED_1D or code == BCRE_1D):
                     code_check = checks.check_1d(u, v, u_new, v_new, dx, alpha, max_bound, tol,
                                                  enforce, info)
-                elif code == PAPER_2D or code == CONSERVATIVE_4:
+                elif (code == PAPER_2D or code == CONSERVATIVE_4 or code == HK_2D
+                      or code == MODIFIED_2D):
                     code_check = checks.check_2d_kernel(u, v, u_new, v_new, dx, alpha,
                                                         max_bound, tol, enforce, info, ws[0])
                 elif code == PAPER_8 or code == CONSERVATIVE_8:
@@ -230,7 +319,8 @@ def _entry(code: int) -> Any:
             if not source_zero:
                 total = source_sum
                 if timed:  # what the source pours on the table, summed as the grid sums it
-                    if code == PAPER_1D or code == CONSERVATIVE_1D:
+                    if (code == PAPER_1D or code == CONSERVATIVE_1D or code == HK_1D
+                            or code == MODIFIED_1D or code == BCRE_1D):
                         total = pairwise_sum(f, 1, f.shape[0] - 1)
                     else:
                         total = discrete2d.table_sum(f, ws[0])

@@ -2,14 +2,15 @@
 
 A *discrete* model gives its step: ``step(u, v, f, dt, u_out, v_out, bound) -> outflow``.
 A *continuum* model gives its tendency: ``tendency(u, v, f, du, dv) -> outflow rate``. Both give
-``stable_step(u, v)``, the largest step for which their guarantees hold. The loop that calls
-them lives in :mod:`grainflow.stepping` and nowhere else.
+``stable_step(u, v)``, the largest step for which their guarantees hold, and ``loop_family()``,
+their place in the one compiled loop that calls them (:mod:`grainflow.kernels.loop`, driven by
+:mod:`grainflow.stepping`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -100,6 +101,10 @@ class DiscreteModel(Protocol):
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step for which the declared guarantees hold."""
 
+    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)``: the model's family in the compiled loop and its parameters and
+        workspace there (:data:`grainflow.kernels.loop.FAMILIES`)."""
+
     def step(
         self,
         u: np.ndarray,
@@ -131,17 +136,10 @@ class ContinuumModel(Protocol):
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest stable explicit step."""
 
+    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (see :class:`DiscreteModel`)."""
+
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
     ) -> float:
         """Fill ``du``, ``dv`` with the time derivatives; return the outflow rate (mass/time)."""
-
-    @property
-    def kernel_1d(self) -> tuple[int, float] | None:
-        """``(code, coef)`` of its compiled 1-D kernels, or ``None`` (on a 2-D table).
-
-        With it the stepper may run whole stretches of steps in its compiled loop
-        (:mod:`grainflow.kernels.ssp1d`); the model's :meth:`tendency` and
-        :meth:`stable_step` must then be the same kernels
-        (``grainflow.kernels.continuum1d.TENDENCY[code]`` and ``stable_step`` with that code).
-        """

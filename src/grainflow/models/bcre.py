@@ -22,7 +22,7 @@ over the left edge (the outflow). Conservative: ``ledger_error`` is at round-off
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -53,10 +53,9 @@ class BCRE:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
         return self.kernels.stable_step(self.params, u, v)
 
-    @property
-    def kernel_1d(self) -> tuple[int, float] | None:
-        """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return self.kernels.kernel_1d
+    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        return self.kernels.family(self.params, self.scheme)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray

@@ -44,7 +44,7 @@ import numpy as np
 
 from grainflow.errors import ScenarioError
 from grainflow.grids import Grid, Grid1D
-from grainflow.kernels import continuum1d, continuum2d, discrete2d, gradient2d
+from grainflow.kernels import continuum1d, continuum2d, discrete2d, gradient2d, loop
 from grainflow.kernels.continuum1d import HK
 from grainflow.models.base import Params
 
@@ -80,8 +80,6 @@ class Plane:
     HK's flux form, rises for the modified model).
     """
 
-    kernel_1d = None  # no compiled 1-D loop on a 2-D table
-
     def __init__(self, grid: Grid, gradient: str, kernel: Any, downhill: bool) -> None:
         check_gradient(gradient)
         self.dx = grid.dx
@@ -104,11 +102,27 @@ class Plane:
         vmax = float(discrete2d.field_max(v, self.rows))
         return float(continuum1d.step_bound(rate, vmax, self.dx, p.gamma))
 
+    def family(self, p: Params, scheme: str) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        shape = self.kinds.shape
+        self.du, self.dv = np.zeros(shape), np.zeros(shape)
+        code = loop.HK_2D if self.downhill else loop.MODIFIED_2D
+        return (code, (self.dx, p.alpha, p.beta, p.gamma, self.gradient),
+                (self.kinds, self.edges, self.reach, self.rows, self.du, self.dv,
+                 _stages(scheme)))
+
     def tendency(self, p: Params, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray,
                  dv: np.ndarray) -> float:
         """The model's 2-D tendency kernel; returns the outflow rate."""
         return float(self.kernel(u, v, f, self.kinds, self.edges, self.reach, self.dx, p.alpha,
                                  p.beta, p.gamma, self.gradient, du, dv, self.rows))
+
+
+def _stages(scheme: str) -> np.ndarray:
+    """The ``(a, b)`` pairs of an SSP scheme (:data:`grainflow.stepping.SCHEMES`), ``(k, 2)``."""
+    from grainflow.stepping import SCHEMES
+
+    return np.array(SCHEMES[scheme], dtype=float).reshape(-1, 2)
 
 
 def check_gradient(gradient: str) -> None:
@@ -128,14 +142,20 @@ class Line:
     """A 1-D continuum model's compiled kernels: its code, ``coef`` and scratch.
 
     ``coef`` is the model's transport coefficient (``beta``, or the grain speed ``s`` of BCRE);
-    see :mod:`grainflow.kernels.continuum1d`. ``kernel_1d`` is what the stepper's compiled loop
-    needs (:attr:`grainflow.models.base.ContinuumModel.kernel_1d`).
+    see :mod:`grainflow.kernels.continuum1d`.
     """
 
     def __init__(self, grid: Grid1D, code: int, coef: float) -> None:
         self.grid, self.code, self.coef = grid, code, coef
-        self.kernel_1d = (code, coef)
         self.scratch = np.empty(grid.shape[0] + 1)  # the stable step's per-node rates
+
+    def family(self, p: Params, scheme: str) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        code = {continuum1d.HK: loop.HK_1D, continuum1d.MODIFIED: loop.MODIFIED_1D,
+                continuum1d.BCRE: loop.BCRE_1D}[self.code]
+        shape = self.grid.shape
+        return (code, (self.grid.dx, p.alpha, self.coef, p.gamma),
+                (np.zeros(shape), np.zeros(shape), self.scratch, _stages(scheme)))
 
     def stable_step(self, p: Params, u: np.ndarray, v: np.ndarray) -> float:
         """:func:`grainflow.kernels.continuum1d.stable_step` of the model."""
@@ -176,10 +196,9 @@ class HadelerKuttler:
         """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
         return self.kernels.stable_step(self.params, u, v)
 
-    @property
-    def kernel_1d(self) -> tuple[int, float] | None:
-        """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return self.kernels.kernel_1d
+    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        return self.kernels.family(self.params, self.scheme)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray

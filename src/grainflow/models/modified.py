@@ -43,7 +43,7 @@ is not conservative: every node a higher neighbour feeds creates or destroys mas
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -83,10 +83,9 @@ class ModifiedModel:
         """Largest forward Euler step keeping ``v >= 0``, ``|u_x| <= alpha``, max(u+v)."""
         return self.kernels.stable_step(self.params, u, v)
 
-    @property
-    def kernel_1d(self) -> tuple[int, float] | None:
-        """``(code, coef)`` of the compiled 1-D kernels (:mod:`grainflow.kernels.continuum1d`)."""
-        return self.kernels.kernel_1d
+    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
+        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
+        return self.kernels.family(self.params, self.scheme)
 
     def tendency(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
