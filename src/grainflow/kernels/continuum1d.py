@@ -308,27 +308,34 @@ def _nonnegative_max(a: np.ndarray, slot: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def stable_step(model: int, u: np.ndarray, v: np.ndarray, dx: float, alpha: float, coef: float,
-                gamma: float, scratch: np.ndarray) -> float:
-    """Largest forward Euler step of the model keeping its guarantees (:func:`step_bound`).
+def drain_rate(model: int, u: np.ndarray, dx: float, alpha: float, coef: float, gamma: float,
+               scratch: np.ndarray) -> float:
+    """The largest rate at which one forward Euler stage drains a node's rolling layer.
 
     The drain rate of :func:`transport_rate` (HK: drops, modified: rises; BCRE: the constant
-    ``s/dx + gamma*alpha``) and ``max v``, for a finite state. ``scratch`` holds one more
-    element than ``u``: the rate of each node, and a slot.
+    ``s/dx + gamma*alpha``), for a finite state. ``scratch`` holds one more element than
+    ``u``: the rate of each node, and a slot.
     """
     n = u.shape[0] - 1
     rates, slot = scratch[: n + 1], scratch[n + 1:]
     if model == BCRE:
-        worst = coef / dx + gamma * alpha
-    else:
-        c, gi, ga = coef / (dx * dx), gamma / dx, gamma * alpha
-        sign = 1.0 if model == HK else -1.0
-        eps = TIE_RTOL * alpha * dx
-        rates[0] = rates[n] = 0.0
-        for i in range(1, n):
-            rates[i] = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga, eps)
-        worst = _nonnegative_max(rates, slot)
-    return step_bound(worst, _nonnegative_max(v, slot), dx, gamma)
+        return coef / dx + gamma * alpha
+    c, gi, ga = coef / (dx * dx), gamma / dx, gamma * alpha
+    sign = 1.0 if model == HK else -1.0
+    eps = TIE_RTOL * alpha * dx
+    rates[0] = rates[n] = 0.0
+    for i in range(1, n):
+        rates[i] = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga, eps)
+    return _nonnegative_max(rates, slot)
+
+
+@njit(cache=True)
+def stable_step(model: int, u: np.ndarray, v: np.ndarray, dx: float, alpha: float, coef: float,
+                gamma: float, scratch: np.ndarray) -> float:
+    """Largest forward Euler step of the model keeping its guarantees (:func:`step_bound`):
+    its :func:`drain_rate` and ``max v``."""
+    worst = drain_rate(model, u, dx, alpha, coef, gamma, scratch)
+    return step_bound(worst, _nonnegative_max(v, scratch[u.shape[0]:]), dx, gamma)
 
 
 #: The tendency kernel of each model code.

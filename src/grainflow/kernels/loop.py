@@ -195,6 +195,7 @@ def _entry(code: int) -> Any:
         outflow = ledger[5]
         swapped = ledger[7] != 0.0
         dx, alpha = prm[0], prm[1]
+        vmax = -1.0  # max v of the state, once known: from the check of the step that made it
         status = LIMIT
         while True:
             if t >= target - t_tol:
@@ -203,22 +204,27 @@ def _entry(code: int) -> Any:
             if steps >= step_limit:
                 status = LIMIT
                 break
-            # 1. the proposal: the model's stable step
-            if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
-                dt = continuum1d.stable_step(_line(code), u, v, dx, alpha, prm[2], prm[3],
-                                             ws[2])
-            elif code == HK_2D or code == MODIFIED_2D:
-                rate = continuum2d.transport_rate(u, ws[0], ws[1], ws[2], dx, alpha, prm[3],
-                                                  prm[2], code == HK_2D)
-                dt = continuum1d.step_bound(rate, discrete2d.field_max(v, ws[3]), dx, prm[3])
-            else:
-                if code == PAPER_1D or code == CONSERVATIVE_1D:
+            # 1. the proposal: the model's stable step; max v from the last check
+            if vmax < 0.0:
+                if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
+                    vmax = continuum1d._nonnegative_max(v, ws[2][u.shape[0]:])
+                elif code == PAPER_1D or code == CONSERVATIVE_1D:
                     vmax = v.max()
+                elif code == HK_2D or code == MODIFIED_2D:
+                    vmax = discrete2d.field_max(v, ws[3])
                 elif code == PAPER_2D:
                     vmax = discrete2d.field_max(v, ws[4])
                 else:
                     vmax = discrete2d.field_max(v, ws[5] if code == PAPER_8 or code == PAPER_16
                                                 else ws[4])
+            if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
+                rate = continuum1d.drain_rate(_line(code), u, dx, alpha, prm[2], prm[3], ws[2])
+                dt = continuum1d.step_bound(rate, vmax, dx, prm[3])
+            elif code == HK_2D or code == MODIFIED_2D:
+                rate = continuum2d.transport_rate(u, ws[0], ws[1], ws[2], dx, alpha, prm[3],
+                                                  prm[2], code == HK_2D)
+                dt = continuum1d.step_bound(rate, vmax, dx, prm[3])
+            else:
                 if code == CONSERVATIVE_1D or code == CONSERVATIVE_4 or code == CONSERVATIVE_8 \
                         or code == CONSERVATIVE_16:
                     worst = 1.0
@@ -346,6 +352,7 @@ def _entry(code: int) -> Any:
             swapped = not swapped
             ledger[1] = dt
             steps += 1
+            vmax = info[5]
             # 5. the static state
             gone = source_zero and info[5] <= tol
             frozen = full and info[2] <= still and info[3] <= still
