@@ -380,6 +380,8 @@ class FixedRun:
             p, dx, vmax = model.params, self.grid.dx, float(v.max())
             if dt > 1.0 / (p.gamma * p.alpha) or (vmax > 0.0 and dt > dx / (p.gamma * vmax)):
                 return False
+            if model.conservative:  # total outflow <= v*: the shares sum to 1, drops <= alpha*dx
+                return p.beta <= 0.0 or dt <= dx / (p.beta * p.alpha)
             rate = transport_rate(model, u, v, dt)
             return rate <= 0.0 or dt <= dx * dx / (p.beta * rate)
         su, sv = np.empty_like(u), np.empty_like(v)

@@ -141,17 +141,33 @@ def test_kernel_rate_matches_numpy_reference(rng, cls, two_d) -> None:
         model = cls(p, grid)
         assert state_step(model, u, v) == pytest.approx(reference_bound(model, u, v), rel=1e-12)
         # the kernels alone, on two unrelated admissible layers
+        if model.conservative:  # its rate is one critical neighbour: no kernel reads the state
+            continue
         ub = u * rng.uniform(0.5, 1.0)
         kinds = grid.kinds if two_d else None
-        name = ("rate_conservative_" if model.conservative else "rate_paper_") + (
-            "2d" if two_d else "1d")
         if two_d:
-            got = getattr(rates, name)(u, ub, v, kinds, grid.dx, p.alpha, np.zeros(grid.shape[0]))
-            want = reference_rate_2d(u, ub, v, kinds, grid.dx, p.alpha, model.conservative)
+            got = rates.rate_paper_2d(u, ub, v, kinds, grid.dx, p.alpha, np.zeros(grid.shape[0]))
+            want = reference_rate_2d(u, ub, v, kinds, grid.dx, p.alpha, False)
         else:
-            got = getattr(rates, name)(u, ub, v, grid.dx, p.alpha)
-            want = reference_rate_1d(u, ub, v, grid.dx, p.alpha, model.conservative)
+            got = rates.rate_paper_1d(u, ub, v, grid.dx, p.alpha)
+            want = reference_rate_1d(u, ub, v, grid.dx, p.alpha, False)
         assert got == pytest.approx(want, rel=1e-13, abs=1e-300)
+
+
+def test_the_two_estimates_are_the_deposits_bit_for_bit(rng) -> None:
+    """One pass makes the deposits of (8.1) with dt -> 0 and with dt (kernels/rates.py)."""
+    from grainflow.kernels import discrete2d
+
+    for grid, p, u, v in states(rng, 20, True):
+        kinds = np.ascontiguousarray(grid.kinds)
+        dt = other_bounds(p, grid.dx, v)
+        eps = TIE_RTOL * p.alpha * grid.dx
+        ua, ub, vs = (np.empty(grid.shape) for _ in range(3))
+        rates.estimates_2d(u, v, kinds, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub)
+        for est, t in ((ua, 0.0), (ub, dt)):
+            want = np.empty(grid.shape)
+            discrete2d.deposit(u, v, kinds, t, grid.dx, p.alpha, p.gamma, eps, want, vs)
+            assert np.array_equal(est, want)
 
 
 @pytest.mark.parametrize("cls", CLASSES)

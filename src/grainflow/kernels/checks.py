@@ -144,7 +144,7 @@ def _locate_1d(
 
 
 @njit(cache=True, inline="always")
-def _node_2d(
+def node_2d(
     u: np.ndarray, u_new: np.ndarray, v_new: np.ndarray, kinds: np.ndarray, k: int, i: int,
     slope_bound: float, max_bound: float, tol: float, enforce: int, dx: float,
 ) -> tuple[int, float]:
@@ -209,10 +209,25 @@ def check_2d_kernel(
             dv_max = max(dv_max, abs(vn - v[k, i]))
             top = max(top, un + vn)
             vmax = max(vmax, vn)
-            code, _value = _node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
+            code, _value = node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
                                     enforce, dx)
             if code != OK:
                 first_bad = min(first_bad, k * nx + i)
+    return report_2d(u, u_new, v_new, kinds, first_nonfinite, first_bad, du_max, dv_max, top,
+                     vmax, slope_bound, max_bound, tol, enforce, dx, info)
+
+
+@njit(cache=True, inline="always")
+def report_2d(
+    u: np.ndarray, u_new: np.ndarray, v_new: np.ndarray, kinds: np.ndarray,
+    first_nonfinite: int, first_bad: int, du_max: float, dv_max: float, top: float,
+    vmax: float, slope_bound: float, max_bound: float, tol: float, enforce: int, dx: float,
+    info: np.ndarray,
+) -> int:
+    """The code of a checked 2-D step and its ``info``, from the pass's reductions: the first
+    non-finite node, else the first node that breaks a property (in row order)."""
+    ny, nx = u.shape
+    size = ny * nx
     if first_nonfinite < size:
         k, i = first_nonfinite // nx, first_nonfinite % nx
         info[0] = first_nonfinite
@@ -223,8 +238,8 @@ def check_2d_kernel(
     value = 0.0
     if first_bad < size:
         k, i = first_bad // nx, first_bad % nx
-        code, value = _node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
-                               enforce, dx)
+        code, value = node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
+                              enforce, dx)
         where = first_bad
     info[0] = where
     info[1] = value

@@ -23,18 +23,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from grainflow.kernels import checks
+
 __all__ = [
-    "LIMITER_SWEEPS",
     "deposit",
     "field_max",
+    "share_masks",
     "shares",
-    "step_conservative",
     "step_paper",
+    "step_paper_checked",
     "table_sum",
 ]
-
-#: Sweeps of the conservative variant's inflow limiter before a step is declared invalid.
-LIMITER_SWEEPS = 64
 
 SINK, ACTIVE, WALL = 0, 1, 2
 _NEG = -np.inf
@@ -120,6 +119,103 @@ def deposit(
 
 
 @njit(cache=True, parallel=True)
+def share_masks(u: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray) -> None:
+    """The splitting coefficients of every node as bits: W = 1, E = 2, S = 4, N = 8 for its
+    steepest lower directions (those :func:`shares` gives ``1/m``), 0 with none."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                mask[k, i] = 0
+                continue
+            dw, de, ds, dn = _drops(u, kinds, k, i)
+            top = max(max(dw, de), max(ds, dn))
+            if top <= eps:
+                mask[k, i] = 0
+                continue
+            cut = top - eps
+            m = 0
+            if dw > eps and dw >= cut:
+                m |= 1
+            if de > eps and de >= cut:
+                m |= 2
+            if ds > eps and ds >= cut:
+                m |= 4
+            if dn > eps and dn >= cut:
+                m |= 8
+            mask[k, i] = m
+
+
+#: ``1/m`` for a mask of ``m`` bits (the share of each of ``m`` steepest directions).
+_SHARE = (0.0, 1.0, 1.0, 1.0 / 2.0, 1.0, 1.0 / 2.0, 1.0 / 2.0, 1.0 / 3.0, 1.0, 1.0 / 2.0,
+          1.0 / 2.0, 1.0 / 3.0, 1.0 / 2.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 4.0)
+
+
+@njit(cache=True, inline="always")
+def _share(mask: np.ndarray, k: int, i: int, bit: int) -> float:
+    """The share of node ``(k, i)`` toward the direction of ``bit`` (its value of
+    :func:`shares`)."""
+    m = mask[k, i]
+    return _SHARE[m] if m & bit else 0.0
+
+
+@njit(cache=True, inline="always")
+def _transport(u_new: np.ndarray, vs: np.ndarray, f: np.ndarray, kinds: np.ndarray,
+               mask: np.ndarray, k: int, i: int, c: float, eps: float,
+               dt: float) -> tuple[float, float]:
+    """(8.2) at node ``(k, i)``: its new rolling layer, and what it loses toward the sinks."""
+    if kinds[k, i] != ACTIVE:
+        return 0.0, 0.0
+    uc = u_new[k, i]
+    vc = vs[k, i]
+    # rises toward each neighbour in the new standing layer (walls: ignored)
+    kw, ke, ks, kn = kinds[k, i - 1], kinds[k, i + 1], kinds[k - 1, i], kinds[k + 1, i]
+    up_w = u_new[k, i - 1] - uc if kw != WALL else 0.0
+    up_e = u_new[k, i + 1] - uc if ke != WALL else 0.0
+    up_s = u_new[k - 1, i] - uc if ks != WALL else 0.0
+    up_n = u_new[k + 1, i] - uc if kn != WALL else 0.0
+    higher = up_w > eps or up_e > eps or up_s > eps or up_n > eps
+    lower = up_w < -eps or up_e < -eps or up_s < -eps or up_n < -eps
+    if not higher:
+        res = 0.0 if lower else vc  # Fig. 7(c): a peak loses all; a flat node keeps
+        loss = vc - res
+    else:
+        flux = 0.0
+        speed = 0.0  # sum of r_nb * rise over the higher neighbours
+        if up_w > eps:
+            r_in = _share(mask, k, i - 1, 2) * up_w
+            flux += r_in * (vs[k, i - 1] - vc)
+            speed += r_in
+        if up_e > eps:
+            r_in = _share(mask, k, i + 1, 1) * up_e
+            flux += r_in * (vs[k, i + 1] - vc)
+            speed += r_in
+        if up_s > eps:
+            r_in = _share(mask, k - 1, i, 8) * up_s
+            flux += r_in * (vs[k - 1, i] - vc)
+            speed += r_in
+        if up_n > eps:
+            r_in = _share(mask, k + 1, i, 4) * up_n
+            flux += r_in * (vs[k + 1, i] - vc)
+            speed += r_in
+        res = vc + c * flux
+        loss = c * speed * vc
+    out = 0.0
+    if kw == SINK or ke == SINK or ks == SINK or kn == SINK:
+        r = 0.0
+        if kw == SINK:
+            r += _share(mask, k, i, 1)
+        if ke == SINK:
+            r += _share(mask, k, i, 2)
+        if ks == SINK:
+            r += _share(mask, k, i, 4)
+        if kn == SINK:
+            r += _share(mask, k, i, 8)
+        out = r * loss
+    return res + dt * f[k, i], out
+
+
+@njit(cache=True, parallel=True)
 def step_paper(
     u: np.ndarray,
     v: np.ndarray,
@@ -134,6 +230,7 @@ def step_paper(
     v_new: np.ndarray,
     vs: np.ndarray,
     row_out: np.ndarray,
+    mask: np.ndarray,
 ) -> float:
     """One step of the paper's 2-D model (8.1)-(8.2), advective form.
 
@@ -143,65 +240,20 @@ def step_paper(
     at a peak (no higher, some lower neighbour: all matter leaves); a flat node keeps ``v*``.
     The source adds ``dt*f``. Returns the outflow: what each node next to sinks loses by (8.2)
     (all of ``v*`` at a peak, else ``dt*beta*sum(r_nb*rise)*v*/dx**2``), times its share
-    toward the sinks, times the cell area.
+    toward the sinks, times the cell area. ``mask`` (``uint8``) is scratch for the splitting
+    coefficients of the new standing layer (:func:`share_masks`).
     """
     ny, nx = u.shape
     eps = 1e-9 * alpha * dx
     deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
+    share_masks(u_new, kinds, eps, mask)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
         out_row = 0.0
         for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                v_new[k, i] = 0.0
-                continue
-            uc = u_new[k, i]
-            vc = vs[k, i]
-            # rises toward each neighbour in the new standing layer (walls: ignored)
-            kw, ke, ks, kn = kinds[k, i - 1], kinds[k, i + 1], kinds[k - 1, i], kinds[k + 1, i]
-            up_w = u_new[k, i - 1] - uc if kw != WALL else 0.0
-            up_e = u_new[k, i + 1] - uc if ke != WALL else 0.0
-            up_s = u_new[k - 1, i] - uc if ks != WALL else 0.0
-            up_n = u_new[k + 1, i] - uc if kn != WALL else 0.0
-            higher = up_w > eps or up_e > eps or up_s > eps or up_n > eps
-            lower = up_w < -eps or up_e < -eps or up_s < -eps or up_n < -eps
-            if not higher:
-                res = 0.0 if lower else vc  # Fig. 7(c): a peak loses all; a flat node keeps
-                loss = vc - res
-            else:
-                flux = 0.0
-                speed = 0.0  # sum of r_nb * rise over the higher neighbours
-                if up_w > eps:
-                    r_in = shares(u_new, kinds, k, i - 1, eps)[1] * up_w
-                    flux += r_in * (vs[k, i - 1] - vc)
-                    speed += r_in
-                if up_e > eps:
-                    r_in = shares(u_new, kinds, k, i + 1, eps)[0] * up_e
-                    flux += r_in * (vs[k, i + 1] - vc)
-                    speed += r_in
-                if up_s > eps:
-                    r_in = shares(u_new, kinds, k - 1, i, eps)[3] * up_s
-                    flux += r_in * (vs[k - 1, i] - vc)
-                    speed += r_in
-                if up_n > eps:
-                    r_in = shares(u_new, kinds, k + 1, i, eps)[2] * up_n
-                    flux += r_in * (vs[k + 1, i] - vc)
-                    speed += r_in
-                res = vc + c * flux
-                loss = c * speed * vc
-            v_new[k, i] = res + dt * f[k, i]
-            if kw == SINK or ke == SINK or ks == SINK or kn == SINK:
-                rw, re, rs, rn = shares(u_new, kinds, k, i, eps)
-                r = 0.0
-                if kw == SINK:
-                    r += rw
-                if ke == SINK:
-                    r += re
-                if ks == SINK:
-                    r += rs
-                if kn == SINK:
-                    r += rn
-                out_row += r * loss
+            value, out = _transport(u_new, vs, f, kinds, mask, k, i, c, eps, dt)
+            v_new[k, i] = value
+            out_row += out
         row_out[k] = out_row
     total = 0.0
     for k in range(ny):
@@ -210,137 +262,59 @@ def step_paper(
 
 
 @njit(cache=True, parallel=True)
-def step_conservative(
-    u: np.ndarray,
-    v: np.ndarray,
-    f: np.ndarray,
-    kinds: np.ndarray,
-    dt: float,
-    dx: float,
-    alpha: float,
-    beta: float,
-    gamma: float,
-    bound: float,
-    u_new: np.ndarray,
-    v_new: np.ndarray,
-    vs: np.ndarray,
-    fx: np.ndarray,
-    fy: np.ndarray,
-    row_out: np.ndarray,
+def step_paper_checked(
+    u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
+    alpha: float, beta: float, gamma: float, u_new: np.ndarray, v_new: np.ndarray,
+    vs: np.ndarray, row_out: np.ndarray, mask: np.ndarray, max_bound: float, tol: float,
+    enforce: int, info: np.ndarray,
 ) -> float:
-    """One step of the mass-conserving 2-D variant: (8.1) and (8.2) in flux form.
-
-    Each active node sends ``q_d = dt*beta*r_d*(drop_d/dx)*v*/dx`` of height toward each of its
-    steepest lower directions ``d`` (upwind flux), or ``q_d = r_d*v*`` at a peak. Matter only
-    ever crosses a face from its higher node to its lower one, so one signed number per face
-    holds it: ``fx[k, i]`` from ``(k, i)`` east to ``(k, i+1)`` (negative: westward),
-    ``fy[k, i]`` from ``(k, i)`` north to ``(k+1, i)``. Then, as in 1-D, if a node's new total
-    ``u + v`` would rise above ``bound`` (the initial maximum of ``u + v`` when no source pours,
-    Property 5.1; ``inf`` otherwise), all its inflows are scaled by one factor so that it
-    reaches ``bound``. The limiter runs in Jacobi sweeps (every factor of a sweep from the
-    fluxes of the previous one; the factors are kept in ``v_new`` meanwhile), so the result
-    does not depend on the threads. Returns the outflow (what the sinks received, times
-    ``dx**2``), or ``-1.0`` if the limiter did not settle in ``LIMITER_SWEEPS`` sweeps.
-    """
+    """:func:`step_paper` and the stepper's check (:func:`grainflow.kernels.checks.check_2d`)
+    in one pass over the nodes: each node is checked as soon as its new rolling layer is made.
+    Returns the outflow; the check's code is in ``info[6]``, the rest of ``info`` as the check
+    fills it."""
     ny, nx = u.shape
+    size = ny * nx
     eps = 1e-9 * alpha * dx
     deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
+    share_masks(u_new, kinds, eps, mask)
     c = dt * beta / (dx * dx)
-    for k in prange(ny):  # a node writes a south face only if it sends south: clear them first
-        for i in range(nx):
-            fy[k, i] = 0.0
-    for k in prange(ny):
-        for i in range(nx):
-            fx[k, i] = 0.0  # the east face; the west one was written by the node before
-            if kinds[k, i] != ACTIVE:
-                continue
-            rw, re, rs, rn = shares(u_new, kinds, k, i, eps)
-            dw, de, ds, dn = _drops(u_new, kinds, k, i)
-            vc = vs[k, i]
-            # a peak (or flat node): no neighbour higher (a wall, drop -inf, is not higher)
-            if not (_higher(dw, eps) or _higher(de, eps) or _higher(ds, eps)
-                    or _higher(dn, eps)):
-                qw, qe, qs, qn = rw * vc, re * vc, rs * vc, rn * vc
-            else:
-                qw = c * rw * dw * vc if rw > 0.0 else 0.0
-                qe = c * re * de * vc if re > 0.0 else 0.0
-                qs = c * rs * ds * vc if rs > 0.0 else 0.0
-                qn = c * rn * dn * vc if rn > 0.0 else 0.0
-            # a face has one sender (r > 0 only toward a lower node): no two writes meet
-            if qw > 0.0:
-                fx[k, i - 1] = -qw
-            fx[k, i] = qe
-            if qs > 0.0:
-                fy[k - 1, i] = -qs
-            if qn > 0.0:
-                fy[k, i] = qn
-    if bound < np.inf:
-        slack = 1e-14 * bound
-        settled = False
-        for _sweep in range(LIMITER_SWEEPS):
-            bad = 0
-            for k in prange(ny):
-                row_bad = 0
-                for i in range(nx):
-                    v_new[k, i] = 1.0  # theta, the factor of this node's inflows
-                    if kinds[k, i] != ACTIVE:
-                        continue
-                    inflow, out = _in_out(fx, fy, k, i)
-                    if inflow <= 0.0:
-                        continue
-                    after = u_new[k, i] + vs[k, i] - out + inflow
-                    if after > bound + slack:
-                        v_new[k, i] = max(0.0, (bound - after + inflow) / inflow)
-                        row_bad += 1
-                bad += row_bad
-            if bad == 0:
-                settled = True
-                break
-            # scale every node's inflows by its factor (a face has one receiver: no race)
-            for k in prange(ny):
-                for i in range(nx):
-                    t = v_new[k, i]
-                    if t < 1.0:
-                        if fx[k, i - 1] > 0.0:
-                            fx[k, i - 1] *= t
-                        if fx[k, i] < 0.0:
-                            fx[k, i] *= t
-                        if fy[k - 1, i] > 0.0:
-                            fy[k - 1, i] *= t
-                        if fy[k, i] < 0.0:
-                            fy[k, i] *= t
-        if not settled:
-            return -1.0
+    slope_bound = alpha * (1.0 + 1e-9) * dx
+    du_max = 0.0
+    dv_max = 0.0
+    top = 0.0
+    vmax = 0.0
+    first_nonfinite = size
+    first_bad = size
     for k in prange(ny):
         out_row = 0.0
         for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                v_new[k, i] = 0.0
+            value, out = _transport(u_new, vs, f, kinds, mask, k, i, c, eps, dt)
+            v_new[k, i] = value
+            out_row += out
+            un = u_new[k, i]
+            vn = value
+            if not (np.isfinite(un) and np.isfinite(vn)):
+                first_nonfinite = min(first_nonfinite, k * nx + i)
                 continue
-            inflow, out = _in_out(fx, fy, k, i)
-            v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
-            if kinds[k, i - 1] == SINK:
-                out_row += max(-fx[k, i - 1], 0.0)
-            if kinds[k, i + 1] == SINK:
-                out_row += max(fx[k, i], 0.0)
-            if kinds[k - 1, i] == SINK:
-                out_row += max(-fy[k - 1, i], 0.0)
-            if kinds[k + 1, i] == SINK:
-                out_row += max(fy[k, i], 0.0)
+            if vn < 0.0 and vn >= -tol:
+                vn = 0.0
+                v_new[k, i] = 0.0
+            du_max = max(du_max, abs(un - u[k, i]))
+            dv_max = max(dv_max, abs(vn - v[k, i]))
+            top = max(top, un + vn)
+            vmax = max(vmax, vn)
+            code, _value = checks.node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound,
+                                          tol, enforce, dx)
+            if code != checks.OK:
+                first_bad = min(first_bad, k * nx + i)
         row_out[k] = out_row
-    total_out = 0.0
+    info[6] = checks.report_2d(u, u_new, v_new, kinds, first_nonfinite, first_bad, du_max,
+                               dv_max, top, vmax, slope_bound, max_bound, tol, enforce, dx,
+                               info)
+    total = 0.0
     for k in range(ny):
-        total_out += row_out[k]
-    return total_out * dx * dx
-
-
-@njit(cache=True, inline="always")
-def _in_out(fx: np.ndarray, fy: np.ndarray, k: int, i: int) -> tuple[float, float]:
-    """``(inflow, outflow)`` of node ``(k, i)`` over its faces, each summed W, E, S, N."""
-    w, e, s, n = fx[k, i - 1], fx[k, i], fy[k - 1, i], fy[k, i]
-    inflow = max(w, 0.0) + max(-e, 0.0) + max(s, 0.0) + max(-n, 0.0)
-    out = max(-w, 0.0) + max(e, 0.0) + max(-s, 0.0) + max(n, 0.0)
-    return inflow, out
+        total += row_out[k]
+    return total * dx * dx
 
 
 @njit(cache=True)

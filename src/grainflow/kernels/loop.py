@@ -65,7 +65,7 @@ FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     CONSERVATIVE_1D: ("discrete-conservative, 1-D", ("dx", "alpha", "beta", "gamma"),
                       ("vs", "q_left", "q_right")),
     PAPER_2D: ("discrete, 2-D, 4 directions", ("dx", "alpha", "beta", "gamma", "worst"),
-               ("kinds", "vs", "ua", "ub", "rows")),
+               ("kinds", "vs", "ua", "ub", "rows", "mask")),
     **{code: (f"discrete, 2-D, {d} directions", ("dx", "alpha", "beta", "gamma", "worst"),
               ("kinds", "opn", "vs", "ua", "ub", "rows", "mask_a", "share_a", "mask_b",
                "share_b"))
@@ -239,9 +239,8 @@ def _entry(code: int) -> Any:
                         discrete1d.deposit(u, v, dt, dx, alpha, prm[3], eps, ub, vs)
                         rate = rates.rate_paper_1d(ua, ub, v, dx, alpha)
                     elif code == PAPER_2D:
-                        kinds, vs, ua, ub, rows = ws
-                        discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                        discrete2d.deposit(u, v, kinds, dt, dx, alpha, prm[3], eps, ub, vs)
+                        kinds, vs, ua, ub, rows, _mask = ws
+                        rates.estimates_2d(u, v, kinds, dt, dx, alpha, prm[3], eps, ua, ub)
                         rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
                     elif code == PAPER_8:
                         kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
@@ -277,9 +276,10 @@ def _entry(code: int) -> Any:
                 elif code == CONSERVATIVE_1D:
                     out = discrete1d.step_conservative(u, v, f, dt, dx, alpha, beta, gamma,
                                                        bound, u_new, v_new, ws[0], ws[1], ws[2])
-                elif code == PAPER_2D:
-                    out = discrete2d.step_paper(u, v, f, ws[0], dt, dx, alpha, beta, gamma,
-                                                u_new, v_new, ws[1], ws[4])
+                elif code == PAPER_2D:  # its check is made in the same pass
+                    out = discrete2d.step_paper_checked(u, v, f, ws[0], dt, dx, alpha, beta,
+                                                        gamma, u_new, v_new, ws[1], ws[4],
+                                                        ws[5], max_bound, tol, enforce, info)
                 elif code == PAPER_8:
                     out = S8.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7])
@@ -301,8 +301,9 @@ def _entry(code: int) -> Any:
                       or code == MODIFIED_1D or code == BCRE_1D):
                     code_check = checks.check_1d(u, v, u_new, v_new, dx, alpha, max_bound, tol,
                                                  enforce, info)
-                elif (code == PAPER_2D or code == CONSERVATIVE_4 or code == HK_2D
-                      or code == MODIFIED_2D):
+                elif code == PAPER_2D:
+                    code_check = int(info[6])
+                elif code == CONSERVATIVE_4 or code == HK_2D or code == MODIFIED_2D:
                     code_check = checks.check_2d_kernel(u, v, u_new, v_new, dx, alpha,
                                                         max_bound, tol, enforce, info, ws[0])
                 elif code == PAPER_8 or code == CONSERVATIVE_8:

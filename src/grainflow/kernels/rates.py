@@ -3,22 +3,19 @@
 The transport of both discrete variants is decided by the slopes of the *new* standing layer
 ``u_new`` (after deposition). For a node ``i`` the kernels compute, in height units:
 
-- paper variant (4.2)/(8.2): ``S_i = sum_{higher nb} r_nb * rise_nb``, the speed of the upwind
-  update ``v_i <- (1 - c*S_i)*v*_i + c*sum r_nb*rise_nb*v*_nb`` (``c = dt*beta/dx**2``), a
-  convex combination iff ``c*S_i <= 1``; taken over the nodes that carry rolling matter and
-  their receivers (a node with a higher neighbour that carries some);
-- conservative variant: ``D_i = sum_{lower nb} r_nb * drop_nb`` (the largest drop, since the
-  shares of the steepest sides sum to 1), the rate of a node's total outflow ``c*D_i*v*_i``,
-  which must not exceed ``v*_i``; taken over the nodes with ``v > 0`` that are not peaks (a
-  peak sends all of ``v*``, whatever ``dt``).
+``S_i = sum_{higher nb} r_nb * rise_nb``, the speed of the paper variant's upwind update (4.2)/
+(8.2) ``v_i <- (1 - c*S_i)*v*_i + c*sum r_nb*rise_nb*v*_nb`` (``c = dt*beta/dx**2``), a convex
+combination iff ``c*S_i <= 1``; taken over the nodes that carry rolling matter and their
+receivers (a node with a higher neighbour that carries some). (The conservative variant needs
+no rate of its state: its worst case is one critical neighbour.)
 
-The kernels take two estimates ``ua``, ``ub`` of the new standing layer, the deposit with the
+The kernels take two estimates ``ua``, ``ub`` of the new standing layer (in 2-D made in one pass
+by :func:`estimates_2d`), the deposit with the
 shortest and with the longest step considered. Every height of the new layer lies between the
 two (a deposit grows linearly with ``dt``), and so does every rise and drop; the switches (which
 neighbour is higher, which lower sides are the steepest) change at most once in between. So each
 neighbour counts if it is higher in either estimate, with the larger of its two rises and the
-larger of its two shares; a node's drop counts if it is not a peak in either estimate, with the
-larger of its two largest drops. Each rise and drop is clipped at ``alpha*dx``, the most an
+larger of its two shares. Each rise is clipped at ``alpha*dx``, the most an
 accepted step can leave (Property 5.2), so the rates never exceed the worst-case ones of Remark
 4.1. ``v`` is the rolling layer at the start of the step (``v* <= v``, so ``v > 0`` marks every
 node that can carry matter). The result is the largest rate over the nodes. No kernel
@@ -31,9 +28,9 @@ import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels.discrete1d import share
-from grainflow.kernels.discrete2d import ACTIVE, WALL, _drops, _higher, shares
+from grainflow.kernels.discrete2d import ACTIVE, WALL, _drops, shares
 
-__all__ = ["rate_conservative_1d", "rate_conservative_2d", "rate_paper_1d", "rate_paper_2d"]
+__all__ = ["estimates_2d", "rate_paper_1d", "rate_paper_2d"]
 
 
 @njit(cache=True, inline="always")
@@ -66,28 +63,33 @@ def rate_paper_1d(
     return top
 
 
-@njit(cache=True, inline="always")
-def _drain_1d(ua: np.ndarray, ub: np.ndarray, i: int, cap: float, eps: float) -> float:
-    """Largest drop of node ``i`` (0 at a peak or a flat node in both estimates)."""
-    if max(ua[i - 1] - ua[i], ua[i + 1] - ua[i], ub[i - 1] - ub[i], ub[i + 1] - ub[i]) <= eps:
-        return 0.0  # a peak or flat: all or nothing leaves, whatever dt
-    drop = max(ua[i] - ua[i - 1], ua[i] - ua[i + 1], ub[i] - ub[i - 1], ub[i] - ub[i + 1])
-    return min(max(drop, 0.0), cap)
-
-
-@njit(cache=True)
-def rate_conservative_1d(
-    ua: np.ndarray, ub: np.ndarray, v: np.ndarray, dx: float, alpha: float
-) -> float:
-    """Largest ``D_i`` (height units) of the conservative variant, 1-D."""
-    n = ua.shape[0] - 1
-    eps = 1e-9 * alpha * dx
-    cap = alpha * dx
-    top = 0.0
-    for i in range(1, n):
-        if v[i] > 0.0:
-            top = max(top, _drain_1d(ua, ub, i, cap, eps))
-    return top
+@njit(cache=True, parallel=True)
+def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
+                 alpha: float, gamma: float, eps: float, ua: np.ndarray,
+                 ub: np.ndarray) -> None:
+    """The two estimates of the new standing layer in one pass: the deposit (8.1) of
+    :func:`grainflow.kernels.discrete2d.deposit` with ``dt -> 0`` into ``ua`` (what stays of it
+    are the conversions at cavities and flat nodes) and with ``dt`` into ``ub``, the same
+    arithmetic."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        for i in range(nx):
+            if kinds[k, i] != ACTIVE:
+                ua[k, i] = u[k, i]
+                ub[k, i] = u[k, i]
+                continue
+            dw, de, ds, dn = _drops(u, kinds, k, i)
+            drop = max(max(dw, de), max(ds, dn))
+            vi = v[k, i]
+            if drop > eps:
+                slope = min(drop / dx, alpha)
+                du_a = gamma * 0.0 * (alpha - slope) * vi
+                du_b = gamma * dt * (alpha - slope) * vi
+            else:
+                cap = alpha * dx - drop if drop > -np.inf else np.inf
+                du_a = du_b = min(vi, max(cap, 0.0))
+            ua[k, i] = u[k, i] + du_a
+            ub[k, i] = u[k, i] + du_b
 
 
 @njit(cache=True, inline="always")
@@ -145,37 +147,5 @@ def rate_paper_2d(
         for i in range(nx):
             if kinds[k, i] == ACTIVE:
                 top = max(top, _speed_2d(ua, ub, v, kinds, k, i, cap, eps))
-        rows[k] = top
-    return rows.max() if ny else 0.0
-
-
-@njit(cache=True, inline="always")
-def _drain_2d(
-    ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int, cap: float, eps: float
-) -> float:
-    """Largest drop of ``(k, i)`` toward a non-wall neighbour (0 at a peak in both estimates)."""
-    aw, ae, as_, an = _drops(ua, kinds, k, i)  # -inf toward a wall: neither lower nor higher
-    bw, be, bs, bn = _drops(ub, kinds, k, i)
-    if not (_higher(aw, eps) or _higher(ae, eps) or _higher(as_, eps) or _higher(an, eps)
-            or _higher(bw, eps) or _higher(be, eps) or _higher(bs, eps) or _higher(bn, eps)):
-        return 0.0  # a peak or flat: all or nothing leaves, whatever dt
-    drop = max(max(max(aw, ae), max(as_, an)), max(max(bw, be), max(bs, bn)))
-    return min(max(drop, 0.0), cap)
-
-
-@njit(cache=True, parallel=True)
-def rate_conservative_2d(
-    ua: np.ndarray, ub: np.ndarray, v: np.ndarray, kinds: np.ndarray, dx: float, alpha: float,
-    rows: np.ndarray,
-) -> float:
-    """Largest ``D`` (height units) of the conservative variant, 2-D."""
-    ny, nx = ua.shape
-    eps = 1e-9 * alpha * dx
-    cap = alpha * dx
-    for k in prange(ny):
-        top = 0.0
-        for i in range(nx):
-            if kinds[k, i] == ACTIVE and v[k, i] > 0.0:
-                top = max(top, _drain_2d(ua, ub, kinds, k, i, cap, eps))
         rows[k] = top
     return rows.max() if ny else 0.0

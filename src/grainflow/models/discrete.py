@@ -45,44 +45,40 @@ __all__ = ["PaperDiscrete", "discrete_stable_step", "reference_deposit", "refere
 
 
 def transport_rate(
-    model: PaperDiscrete | ConservativeDiscrete, u: np.ndarray, v: np.ndarray, dt: float,
+    model: PaperDiscrete, u: np.ndarray, v: np.ndarray, dt: float,
     scratch: tuple[np.ndarray, ...] | None = None,
 ) -> float:
-    """The transport rate ``R`` of the state (height units) for steps up to ``dt``.
+    """The transport rate ``R`` of the paper variant's state (height units), for steps up to
+    ``dt``.
 
-    The largest ``sum r*rise`` over the higher neighbours (paper variant) or ``sum r*drop``
-    over the lower ones (conservative) at the nodes that carry rolling matter, each rise or drop
-    clipped at ``alpha*dx`` (:mod:`grainflow.kernels.rates`), on the two estimates of the new
-    standing layer: the deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity conversions only,
-    which do not shrink with ``dt``) and with ``dt`` (a moving node's deposit grows linearly in
-    it). A step of at most ``dt`` and at most ``dx**2/(beta*R)`` makes the transport a convex
-    combination. ``scratch`` holds the two estimates, ``v*`` and (2-D) the per-row maxima;
-    without it they are allocated.
+    The largest ``sum r*rise`` over the higher neighbours at the nodes that carry rolling
+    matter, each rise clipped at ``alpha*dx`` (``alpha*h*dx`` on a stencil;
+    :mod:`grainflow.kernels.rates`), on the two estimates of the new standing layer: the
+    deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity conversions only, which do not shrink
+    with ``dt``) and with ``dt`` (a moving node's deposit grows linearly in it). A step of at
+    most ``dt`` and at most ``dx**2/(beta*R)`` makes the transport a convex combination.
+    ``scratch`` holds the two estimates, ``v*``, the per-row maxima and (2-D) the splitting
+    coefficients of both estimates; without it they are allocated.
     """
     grid, params = model.grid, model.params
     dx, alpha, gamma = grid.dx, params.alpha, params.gamma
     if scratch is None:
-        scratch = (*(np.empty(grid.shape) for _ in range(3)), np.empty(grid.shape[0]))
-    ua, ub, vs, rows = scratch
+        scratch = PaperDiscrete(params, grid)._scratch
+    ua, ub, vs, rows, *marks = scratch
     eps = TIE_RTOL * alpha * dx
-    conservative = model.conservative
     st = getattr(model, "stencil", None)
-    if u.ndim == 2 and st is not None and st.count > 4 and not conservative:
+    if u.ndim == 2 and st is not None and st.count > 4:
         kinds, opn, kernels = model._kinds, model.open_directions, model.kernels
         for est, t in ((ua, 0.0), (ub, dt)):
             kernels.deposit(u, v, kinds, opn, t, dx, alpha, gamma, eps, est, vs)
-        return float(kernels.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows,
-                                        *model._shares))  # type: ignore[union-attr]
+        return float(kernels.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, *marks))
     if u.ndim == 2:
         kinds = model._kinds
-        discrete2d.deposit(u, v, kinds, 0.0, dx, alpha, gamma, eps, ua, vs)
-        discrete2d.deposit(u, v, kinds, dt, dx, alpha, gamma, eps, ub, vs)
-        return float((rates.rate_conservative_2d if conservative else rates.rate_paper_2d)(
-            ua, ub, v, kinds, dx, alpha, rows))
+        rates.estimates_2d(u, v, kinds, dt, dx, alpha, gamma, eps, ua, ub)
+        return float(rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows, *marks))
     discrete1d.deposit(u, v, 0.0, dx, alpha, gamma, eps, ua, vs)
     discrete1d.deposit(u, v, dt, dx, alpha, gamma, eps, ub, vs)
-    return float((rates.rate_conservative_1d if conservative else rates.rate_paper_1d)(
-        ua, ub, v, dx, alpha))
+    return float(rates.rate_paper_1d(ua, ub, v, dx, alpha))
 
 
 def discrete_stable_step(
@@ -111,7 +107,7 @@ def discrete_stable_step(
     worst_dt = dx / (worst * beta * alpha)
     if vmax <= 0.0 or worst <= 1.0:  # at worst = 1 the two limits meet
         return min(dt, worst_dt)
-    rate = transport_rate(model, u, v, dt, scratch)
+    rate = transport_rate(model, u, v, dt, scratch)  # type: ignore[arg-type]
     # between one critical neighbour and the worst case (also against round-off)
     rate = min(max(rate, alpha * dx), worst * alpha * dx)
     return min(dt, max(dx * dx / (beta * rate), worst_dt))
@@ -135,28 +131,31 @@ class PaperDiscrete:
             self._kinds = np.ascontiguousarray(grid.kinds)  # type: ignore[union-attr]
             self.stencil = stencil(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
-            if self.stencil.count > 4:  # its kernels, the splitting coefficients of two layers
-                self.kernels = stencil_codegen.load(params.directions)
-                self._shares = (np.zeros(grid.shape, np.uint32), np.zeros(grid.shape),
-                                np.zeros(grid.shape, np.uint32), np.zeros(grid.shape))
-        # the stable step's two estimates of the new standing layer; its v* is the step's
-        # (the step writes it before reading it)
-        self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows)
+            self._mask = np.zeros(grid.shape, np.uint8)  # the new layer's splitting coefficients
+        # the stable step's two estimates of the new standing layer, its v* (the step's: the
+        # step writes it before reading it), per-row maxima, and in 2-D the splitting
+        # coefficients of both estimates
+        marks: tuple[np.ndarray, ...] = ()
+        if grid.ndim == 2 and self.stencil.count > 4:  # and the stencil's kernels
+            self.kernels = stencil_codegen.load(params.directions)
+            marks = (np.zeros(grid.shape, np.uint32), np.zeros(grid.shape),
+                     np.zeros(grid.shape, np.uint32), np.zeros(grid.shape))
+        self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows,
+                         *marks)
 
     def loop_family(self) -> tuple[int, tuple[float, ...], tuple[np.ndarray, ...]]:
         """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
         p, dx = self.params, self.grid.dx
-        ua, ub = self._scratch[0], self._scratch[1]
+        ua, ub, _, _, *marks = self._scratch
         if self.grid.ndim == 1:
             return loop.PAPER_1D, (dx, p.alpha, p.beta, p.gamma, 2.0), (self._vs, ua, ub)
         worst = float((1.0 / self.stencil.h).sum())
         if self.stencil.count == 4:
             return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0),
-                    (self._kinds, self._vs, ua, ub, self._rows))
+                    (self._kinds, self._vs, ua, ub, self._rows, self._mask))
         code = loop.PAPER_8 if self.stencil.count == 8 else loop.PAPER_16
         return (code, (dx, p.alpha, p.beta, p.gamma, worst),
-                (self._kinds, self.open_directions, self._vs, ua, ub, self._rows,
-                 *self._shares))
+                (self._kinds, self.open_directions, self._vs, ua, ub, self._rows, *marks))
 
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
@@ -185,14 +184,14 @@ class PaperDiscrete:
             return float(
                 self.kernels.step_paper(
                     u, v, f, self._kinds, self.open_directions, dt, self.grid.dx, p.alpha,
-                    p.beta, p.gamma, u_out, v_out, self._vs, self._rows, *self._shares[:2],
+                    p.beta, p.gamma, u_out, v_out, self._vs, self._rows, *self._scratch[4:6],
                 )
             )
         if u.ndim == 2:
             return float(
                 discrete2d.step_paper(
                     u, v, f, self._kinds, dt, self.grid.dx, p.alpha, p.beta, p.gamma,
-                    u_out, v_out, self._vs, self._rows,
+                    u_out, v_out, self._vs, self._rows, self._mask,
                 )
             )
         return float(
