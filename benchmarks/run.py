@@ -7,6 +7,7 @@ Run from the repository root (py-pde, for the ``hk`` section, comes with
     python benchmarks/run.py --quick               # a smoke run: small sizes, 2 repeats
     python benchmarks/run.py --only 2d --sizes 256,1024,4096 --threads 1,2 --repeats 5
     python benchmarks/run.py --json bench.json     # also keep the rows as JSON
+    python benchmarks/run.py --only whole,hk --readme   # the README's table, in Markdown
 
 Sections:
 
@@ -24,6 +25,10 @@ Sections:
              ``c_reference/step2d.c`` (built here with the system compiler, ``-O3``, and with
              ``-fopenmp`` for more threads) and a plain NumPy version, at each size and thread
              count; memory; time per cell-update across sizes.
+``whole``    ``simulate()`` end to end on a 1023^2 pile (one thread and more): both discrete
+             variants with 4 and 16 directions, ``hk`` and ``modified``, each with two saved
+             frames written to netCDF, interleaved with the fused C loop (the 4-direction
+             step); the whole-run targets.
 ``hk``       the 1-D Hadeler-Kuttler model at N = 1024 against the same scheme as a py-pde
              custom numba PDE (``pypde_hk.py``).
 
@@ -495,6 +500,40 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
 # --- section: 2d (one worker process per size) ----------------------------------------------
 
 
+def c_loops(case: KernelCase, threads: list[int], cflags: str,
+            variants: dict[str, Callable[[int], Any]], meta: dict[str, dict[str, Any]]) -> None:
+    """The fused C loop of ``c_reference/step2d.c`` on ``case``'s state, as variants
+    ``C@t`` (built here, checked against NumPy before it is timed)."""
+    import reference2d as ref
+
+    u, v, f = case.u, case.v, case.f
+    n = u.shape[0] - 1
+    un, vn, info = np.empty_like(u), np.empty_like(v), np.zeros(7)
+    args_c = (f, case.dt, case.grid.dx, 1.0, 1.0, 1.0, case.max_bound, case.tol)
+    build_dir = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
+    try:
+        serial = ref.CStep.build(False, cflags, build_dir)
+        omp = ref.CStep.build(True, cflags, build_dir) if max(threads) > 1 else None
+    finally:  # the loaded libraries stay mapped; their files are not needed any more
+        shutil.rmtree(build_dir, ignore_errors=True)
+    c_mem = (5 * u.size * 8) / 1e6
+    for step, thread_counts in ((serial, [1]), (omp, [t for t in threads if t > 1])):
+        if step is None:
+            continue
+        for t in thread_counts:
+            work = step.work(n, t)
+            err = ref.agree(step, t)
+            if not err < 1e-12:
+                raise SystemExit(f"the C loop disagrees with NumPy by {err}: not timing it")
+
+            def run_c(count: int, step: Any = step, t: int = t, work: np.ndarray = work) -> None:
+                for _ in range(count):
+                    step(u, v, *args_c, un, vn, info, t, work)
+            variants[f"C@{t}"] = run_c
+            meta[f"C@{t}"] = {"name": f"C loop {step.flags}", "threads": t,
+                              "mem_mb": c_mem + work.nbytes / 1e6}
+
+
 def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: str) -> list[Row]:
     import reference2d as ref
 
@@ -519,30 +558,8 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
                                     "mem_mb": mem, "ref": f"C@{t}"}
     case = KernelCase(pile_2d(n, "discrete"))
     u, v, f = case.u, case.v, case.f
-    un, vn, info = np.empty_like(u), np.empty_like(v), np.zeros(7)
     args_c = (f, case.dt, case.grid.dx, 1.0, 1.0, 1.0, case.max_bound, case.tol)
-    build_dir = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
-    try:
-        serial = ref.CStep.build(False, cflags, build_dir)
-        omp = ref.CStep.build(True, cflags, build_dir) if max(threads) > 1 else None
-    finally:  # the loaded libraries stay mapped; their files are not needed any more
-        shutil.rmtree(build_dir, ignore_errors=True)
-    c_mem = (5 * nodes * 8) / 1e6
-    for step, thread_counts in ((serial, [1]), (omp, [t for t in threads if t > 1])):
-        if step is None:
-            continue
-        for t in thread_counts:
-            work = step.work(n, t)
-            err = ref.agree(step, t)
-            if not err < 1e-12:
-                raise SystemExit(f"the C loop disagrees with NumPy by {err}: not timing it")
-
-            def run_c(count: int, step: Any = step, t: int = t, work: np.ndarray = work) -> None:
-                for _ in range(count):
-                    step(u, v, *args_c, un, vn, info, t, work)
-            variants[f"C@{t}"] = run_c
-            meta[f"C@{t}"] = {"name": f"C loop {step.flags}", "threads": t,
-                              "mem_mb": c_mem + work.nbytes / 1e6}
+    c_loops(case, threads, cflags, variants, meta)
     if n <= numpy_max:
         def run_np(count: int) -> None:
             for _ in range(count):
@@ -643,6 +660,69 @@ def section_2d(args: argparse.Namespace) -> list[Row]:
     if note:
         rows.append(row("2d", "note", "-", note=note))
     return rows
+
+
+# --- section: whole (``simulate()`` end to end against the fused C loop) ------------------
+
+#: The runs of the ``whole`` section: ``(model, directions)``.
+WHOLE_RUNS: tuple[tuple[str, int | None], ...] = (
+    ("discrete", None), ("discrete-conservative", None), ("discrete", 16),
+    ("discrete-conservative", 16), ("hk", None), ("modified", None))
+
+
+def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[Row]:
+    """``simulate()`` of the 2-D pile, end to end (the scenario's layers, the loop, two saved
+    frames, the netCDF file), interleaved with the fused C loop of the 4-direction step."""
+    from grainflow import threads as gthreads
+    from grainflow.simulation import simulate
+
+    nodes = (n + 1) ** 2
+    steps = int(min(3000, max(20, 300 * (1024 / n) ** 2)))
+    variants: dict[str, Callable[[int], Any]] = {}
+    meta: dict[str, dict[str, Any]] = {}
+    c_loops(KernelCase(pile_2d(n, "discrete")), threads, cflags, variants, meta)
+    out_dir = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
+    taken: dict[str, int] = {}
+    try:
+        for model, directions in WHOLE_RUNS:
+            simulate(pile_2d(8, model, max_steps=3, directions=directions))  # compile or load
+            label = model + ("" if directions is None else f", {directions} directions")
+            for t in threads:
+                def run(count: int, model: str = model, d: int | None = directions,
+                        t: int = t, key: str = f"{label}@{t}") -> None:
+                    sc = pile_2d(n, model, max_steps=count, t_end=1e3, directions=d)
+                    with gthreads.using(t):
+                        ds = simulate(sc, out=out_dir / "run.nc", overwrite=True)
+                    taken[key] = int(ds.attrs["steps"])
+                variants[f"{label}@{t}"] = run
+                meta[f"{label}@{t}"] = {"name": f"grainflow run {label}", "threads": t,
+                                        "ref": f"C@{t}", "model": model}
+        counts = dict.fromkeys(variants, steps)
+        best = interleaved(variants, counts, repeats)
+    finally:
+        shutil.rmtree(out_dir, ignore_errors=True)
+    rates = {k: taken.get(k, counts[k]) * nodes / best[k] / 1e6 for k in variants}
+    rows: list[Row] = []
+    for key, m in meta.items():
+        c_key = m.get("ref")
+        share = CPU_SHARE.get(key, math.nan) / m["threads"]
+        note = "" if share > 0.85 else (f"contended: {share:.0%} of {m['threads']} core(s) "
+                                        "during the best repeat")
+        if m.get("model") and not key.startswith(("discrete@", "discrete-conservative@")):
+            note = "; ".join(x for x in ("against the 4-direction C loop (no C loop of this "
+                                         "scheme)", note) if x)
+        rows.append(row("whole", m["name"], f"{n}^2", threads=m["threads"],
+                        steps=taken.get(key, counts[key]), seconds=best[key], mcups=rates[key],
+                        vs_c=rates[key] / rates[c_key] if c_key in rates else None,
+                        cpu_share=share, note=note))
+    return rows
+
+
+def section_whole(args: argparse.Namespace) -> list[Row]:
+    n = min(args.sizes) if args.quick else 1023
+    return run_worker(["--worker", "whole", "--n", str(n), "--threads",
+                       ",".join(map(str, args.threads)), "--repeats", str(args.repeats),
+                       f"--cflags={args.cflags}"])
 
 
 # --- section: stencils (the cost of 8 and 16 directions) ------------------------------------
@@ -877,12 +957,37 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
                     lines.append(f"time per cell-update {max(sizes)}^2 / {min(sizes)}^2, "
                                  f"{name}, {t} thr: {growth:.2f} "
                                  f"(target <= 1.5: {_verdict(growth <= 1.5, a, b)})")
+    whole = {(r["name"], r["threads"]): r for r in rows if r["section"] == "whole"}
+    for (name, t), r in whole.items():
+        if r["vs_c"] is not None and "directions" not in name and name.split()[-1] in (
+                "discrete", "discrete-conservative", "hk", "modified"):
+            lines.append(f"whole run, {name} {r['grid']} {t} thr: {r['vs_c']:.2f} of C "
+                         f"(target >= 0.60: {_verdict(r['vs_c'] >= 0.6, r)})")
+        if t == 1 and (name, 2) in whole:
+            two = whole[(name, 2)]
+            ratio = two["mcups"] / r["mcups"]
+            lines.append(f"whole run, 2 threads / 1 thread, {name}: {ratio:.2f}x "
+                         f"(target >= 1.7: {_verdict(ratio >= 1.7, r, two)})")
     return lines
+
+
+def readme_table(rows: list[Row], header: str) -> str:
+    """The rows with a rate as the README's Markdown table, headed by the machine line."""
+    out = [f"Measured {header}", "",
+           "| what | grid | threads | M cell-updates/s | of the C loop | of py-pde |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["mcups"] is None:
+            continue
+        out.append(f"| {r['name']} | {r['grid']} | {r['threads'] or ''} | "
+                   f"{fmt(r['mcups'], 'mcups')} | {fmt(r['vs_c'], 'vs_c')} | "
+                   f"{fmt(r['vs_pypde'], 'vs_pypde')} |")
+    return "\n".join(out)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", default="startup,1d,steps,threads,2d,stencils,hk",
+    parser.add_argument("--only", default="startup,1d,steps,threads,2d,stencils,whole,hk",
                         help="comma-separated sections (default: all)")
     parser.add_argument("--sizes", default=None, help="2-D sizes N (N x N intervals)")
     parser.add_argument("--threads", default="1,2", help="thread counts, e.g. 1,2")
@@ -890,6 +995,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cflags", default="-O3", help="flags of the C loop (default -O3)")
     parser.add_argument("--quick", action="store_true", help="small sizes, 2 repeats")
     parser.add_argument("--json", type=Path, help="also write the rows to this JSON file")
+    parser.add_argument("--readme", action="store_true",
+                        help="also print the rows as the README's Markdown table")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--n", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--model", help=argparse.SUPPRESS)
@@ -897,6 +1004,10 @@ def main(argv: list[str] | None = None) -> int:
     args.threads = [int(t) for t in str(args.threads).split(",") if t]
     if args.worker == "2d":
         for r in worker_2d(args.n, args.threads, args.repeats, 1024, args.cflags):
+            print(json.dumps(r))
+        return 0
+    if args.worker == "whole":
+        for r in worker_whole(args.n, args.threads, args.repeats, args.cflags):
             print(json.dumps(r))
         return 0
     if args.worker == "memory":
@@ -909,7 +1020,7 @@ def main(argv: list[str] | None = None) -> int:
     args.sizes = [int(s) for s in (args.sizes or default_sizes).split(",") if s]
     sections = {"startup": section_startup, "1d": section_1d, "steps": section_steps,
                 "threads": section_threads, "2d": section_2d, "stencils": section_stencils,
-                "hk": section_hk}
+                "whole": section_whole, "hk": section_hk}
     chosen = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = [s for s in chosen if s not in sections]
     if unknown:
@@ -919,10 +1030,12 @@ def main(argv: list[str] | None = None) -> int:
     import grainflow
 
     cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    print(f"grainflow {grainflow.__version__}, numba {numba.__version__}, numpy {np.__version__}, "
-          f"Python {platform.python_version()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}, C compiler {cc or 'none'}; "
-          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    header = (f"grainflow {grainflow.__version__}, numba {numba.__version__}, numpy "
+              f"{np.__version__}, Python {platform.python_version()}, {os.cpu_count()} cores "
+              f"({platform.processor() or platform.machine()}), load "
+              f"{os.getloadavg()[0]:.2f}, C compiler {cc or 'none'}; "
+              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    print(header)
     rows: list[Row] = []
     for name in chosen:
         started = time.perf_counter()
@@ -935,6 +1048,8 @@ def main(argv: list[str] | None = None) -> int:
         for line in lines:
             print("  " + line)
     print(f"load at the end {os.getloadavg()[0]:.2f}")
+    if args.readme:
+        print("\n" + readme_table(rows, header))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0

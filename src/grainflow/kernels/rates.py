@@ -28,9 +28,9 @@ import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels.discrete1d import share
-from grainflow.kernels.discrete2d import ACTIVE, WALL, _drops, shares
+from grainflow.kernels.discrete2d import _SHARE, ACTIVE, WALL, _drops, shares
 
-__all__ = ["estimates_2d", "rate_paper_1d", "rate_paper_2d"]
+__all__ = ["estimates_2d", "rate_paper_1d", "rate_paper_2d", "rate_paper_2d_banded"]
 
 
 @njit(cache=True, inline="always")
@@ -148,4 +148,162 @@ def rate_paper_2d(
             if kinds[k, i] == ACTIVE:
                 top = max(top, _speed_2d(ua, ub, v, kinds, k, i, cap, eps))
         rows[k] = top
+    return rows.max() if ny else 0.0
+
+
+#: Rows of the banded rate's rings: the estimates of rows ``k-2 .. k+2``, the masks of
+#: ``k-1 .. k+1``.
+EST_RING, MASK_RING = 5, 3
+
+
+@njit(cache=True, inline="always")
+def _estimate_row(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, r: int, dt: float,
+                  dx: float, alpha: float, gamma: float, eps: float, ua: np.ndarray,
+                  ub: np.ndarray) -> None:
+    """Row ``r`` of :func:`estimates_2d` into the row buffers ``ua``, ``ub``."""
+    for i in range(u.shape[1]):
+        if kinds[r, i] != ACTIVE:
+            ua[i] = u[r, i]
+            ub[i] = u[r, i]
+            continue
+        dw, de, ds, dn = _drops(u, kinds, r, i)
+        drop = max(max(dw, de), max(ds, dn))
+        vi = v[r, i]
+        if drop > eps:
+            slope = min(drop / dx, alpha)
+            du_a = gamma * 0.0 * (alpha - slope) * vi
+            du_b = gamma * dt * (alpha - slope) * vi
+        else:
+            cap = alpha * dx - drop if drop > -np.inf else np.inf
+            du_a = du_b = min(vi, max(cap, 0.0))
+        ua[i] = u[r, i] + du_a
+        ub[i] = u[r, i] + du_b
+
+
+@njit(cache=True, inline="always")
+def _mask_row(lo: np.ndarray, mid: np.ndarray, hi: np.ndarray, kinds: np.ndarray, r: int,
+              eps: float, out: np.ndarray) -> None:
+    """Row ``r`` of :func:`grainflow.kernels.discrete2d.share_masks` of a layer whose rows
+    ``r-1, r, r+1`` are ``lo, mid, hi``."""
+    for i in range(mid.shape[0]):
+        if kinds[r, i] != ACTIVE:
+            out[i] = 0
+            continue
+        c = mid[i]
+        dw = c - mid[i - 1] if kinds[r, i - 1] != WALL else -np.inf
+        de = c - mid[i + 1] if kinds[r, i + 1] != WALL else -np.inf
+        ds = c - lo[i] if kinds[r - 1, i] != WALL else -np.inf
+        dn = c - hi[i] if kinds[r + 1, i] != WALL else -np.inf
+        top = max(max(dw, de), max(ds, dn))
+        if top <= eps:
+            out[i] = 0
+            continue
+        cut = top - eps
+        m = 0
+        if dw > eps and dw >= cut:
+            m |= 1
+        if de > eps and de >= cut:
+            m |= 2
+        if ds > eps and ds >= cut:
+            m |= 4
+        if dn > eps and dn >= cut:
+            m |= 8
+        out[i] = m
+
+
+@njit(cache=True, inline="always")
+def _inflow_masked(kind: int, a_nb: float, a_c: float, b_nb: float, b_c: float, m_a: int,
+                   m_b: int, bit: int, cap: float, eps: float) -> float:
+    """:func:`_inflow_2d` from the neighbour's masks (bit ``bit`` its direction toward the
+    node)."""
+    if kind == WALL:
+        return -1.0
+    rise = max(a_nb - a_c, b_nb - b_c)
+    if rise <= eps:
+        return -1.0
+    ra = _SHARE[m_a] if m_a & bit else 0.0
+    rb = _SHARE[m_b] if m_b & bit else 0.0
+    return max(ra, rb) * min(rise, cap)
+
+
+@njit(cache=True, parallel=True)
+def rate_paper_2d_banded(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float,
+                         dx: float, alpha: float, gamma: float, ea: np.ndarray,
+                         eb: np.ndarray, ma: np.ndarray, mb: np.ndarray,
+                         rows: np.ndarray) -> float:
+    """:func:`estimates_2d` and :func:`rate_paper_2d` in one pass: the same rate, bit for bit.
+
+    Each of ``ea.shape[0]`` bands of rows streams through its rows once: the two estimates run
+    two rows ahead and their splitting coefficients one row ahead, into rings of rows
+    (``ea``, ``eb``: ``(bands, 5, nx)``; ``ma``, ``mb``: ``(bands, 3, nx)`` bytes) that stay in
+    cache, so the estimates never reach memory; the halo rows at a band's ends are computed by
+    its band. Every row's maximum lands in ``rows`` and the result does not depend on the
+    number of bands.
+    """
+    ny, nx = u.shape
+    eps = 1e-9 * alpha * dx
+    cap = alpha * dx
+    bands = ea.shape[0]
+    for b in prange(bands):
+        k0 = ny * b // bands
+        k1 = ny * (b + 1) // bands
+        if k1 <= k0:
+            continue
+        ra, rb, qa, qb = ea[b], eb[b], ma[b], mb[b]
+        for r in range(max(k0 - 2, 0), min(k0 + 2, ny)):
+            _estimate_row(u, v, kinds, r, dt, dx, alpha, gamma, eps, ra[r % EST_RING],
+                          rb[r % EST_RING])
+        for r in range(max(k0 - 1, 0), min(k0 + 1, ny)):
+            if 0 < r < ny - 1:
+                _mask_row(ra[(r - 1) % EST_RING], ra[r % EST_RING], ra[(r + 1) % EST_RING],
+                          kinds, r, eps, qa[r % MASK_RING])
+                _mask_row(rb[(r - 1) % EST_RING], rb[r % EST_RING], rb[(r + 1) % EST_RING],
+                          kinds, r, eps, qb[r % MASK_RING])
+            else:
+                qa[r % MASK_RING][:] = 0
+                qb[r % MASK_RING][:] = 0
+        for k in range(k0, k1):
+            r = k + 2
+            if r < ny:
+                _estimate_row(u, v, kinds, r, dt, dx, alpha, gamma, eps, ra[r % EST_RING],
+                              rb[r % EST_RING])
+            r = k + 1
+            if r < ny:
+                if r < ny - 1:
+                    _mask_row(ra[(r - 1) % EST_RING], ra[r % EST_RING],
+                              ra[(r + 1) % EST_RING], kinds, r, eps, qa[r % MASK_RING])
+                    _mask_row(rb[(r - 1) % EST_RING], rb[r % EST_RING],
+                              rb[(r + 1) % EST_RING], kinds, r, eps, qb[r % MASK_RING])
+                else:
+                    qa[r % MASK_RING][:] = 0
+                    qb[r % MASK_RING][:] = 0
+            top = 0.0
+            if 0 < k < ny - 1:
+                a_lo, a_c, a_hi = ra[(k - 1) % EST_RING], ra[k % EST_RING], ra[(k + 1) % EST_RING]
+                b_lo, b_c, b_hi = rb[(k - 1) % EST_RING], rb[k % EST_RING], rb[(k + 1) % EST_RING]
+                qa_lo, qa_c, qa_hi = (qa[(k - 1) % MASK_RING], qa[k % MASK_RING],
+                                      qa[(k + 1) % MASK_RING])
+                qb_lo, qb_c, qb_hi = (qb[(k - 1) % MASK_RING], qb[k % MASK_RING],
+                                      qb[(k + 1) % MASK_RING])
+                for i in range(nx):
+                    if kinds[k, i] != ACTIVE:
+                        continue
+                    if (v[k, i] <= 0.0 and v[k, i - 1] <= 0.0 and v[k, i + 1] <= 0.0
+                            and v[k - 1, i] <= 0.0 and v[k + 1, i] <= 0.0):
+                        continue
+                    w = _inflow_masked(kinds[k, i - 1], a_c[i - 1], a_c[i], b_c[i - 1],
+                                       b_c[i], qa_c[i - 1], qb_c[i - 1], 2, cap, eps)
+                    e = _inflow_masked(kinds[k, i + 1], a_c[i + 1], a_c[i], b_c[i + 1],
+                                       b_c[i], qa_c[i + 1], qb_c[i + 1], 1, cap, eps)
+                    s = _inflow_masked(kinds[k - 1, i], a_lo[i], a_c[i], b_lo[i], b_c[i],
+                                       qa_lo[i], qb_lo[i], 8, cap, eps)
+                    n = _inflow_masked(kinds[k + 1, i], a_hi[i], a_c[i], b_hi[i], b_c[i],
+                                       qa_hi[i], qb_hi[i], 4, cap, eps)
+                    moving = (v[k, i] > 0.0 or (w >= 0.0 and v[k, i - 1] > 0.0)
+                              or (e >= 0.0 and v[k, i + 1] > 0.0)
+                              or (s >= 0.0 and v[k - 1, i] > 0.0)
+                              or (n >= 0.0 and v[k + 1, i] > 0.0))
+                    if moving:
+                        top = max(top, max(w, 0.0) + max(e, 0.0) + max(s, 0.0) + max(n, 0.0))
+            rows[k] = top
     return rows.max() if ny else 0.0
