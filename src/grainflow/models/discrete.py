@@ -146,7 +146,7 @@ class PaperDiscrete:
 
     def _rings(self) -> tuple[np.ndarray, ...]:
         """Rings of rows for the loop's one-pass rate estimate, one band per thread."""
-        bands, nx = max(numba.get_num_threads(), 1), self.grid.shape[1]
+        bands, nx = max(numba.get_num_threads(), 1), self.grid.shape[-1]
         return (np.zeros((bands, rates.EST_RING, nx)), np.zeros((bands, rates.EST_RING, nx)),
                 np.zeros((bands, rates.MASK_RING, nx), np.uint8),
                 np.zeros((bands, rates.MASK_RING, nx), np.uint8))
