@@ -209,10 +209,10 @@ def test_a_failing_run_keeps_its_frames(monkeypatch) -> None:
     real = loop.ADVANCE[code]
     calls = {"n": 0}
 
-    def broken(u, v, u_new, v_new, f, ws, prm, ctl, info, ledger):  # type: ignore[no-untyped-def]
+    def broken(u, v, u_new, v_new, f, ws, prm, ctl, info, ledger, src):  # type: ignore[no-untyped-def]
         calls["n"] += 1
         if calls["n"] <= 5:
-            return real(u, v, u_new, v_new, f, ws, prm, ctl, info, ledger)
+            return real(u, v, u_new, v_new, f, ws, prm, ctl, info, ledger, src)
         info[0], info[1], info[6] = 5, np.nan, checks.NONFINITE  # as the check reports it
         ledger[1] = 1e-3
         return loop.FAILED

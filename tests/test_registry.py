@@ -94,7 +94,8 @@ def test_the_compiled_loop_makes_the_models_own_step(name: str, two_d: bool,
                        np.inf, False, False, grid.cell_measure, 0.0)
     ledger = np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0, np.nan, 0.0])
     u1, v1, un, vn = u.copy(), v.copy(), np.empty_like(u), np.empty_like(v)
-    status = loop.ADVANCE[code](u1, v1, un, vn, f, ws, prm, ctl, np.zeros(8), ledger)
+    status = loop.ADVANCE[code](u1, v1, un, vn, f, ws, prm, ctl, np.zeros(8), ledger,
+                                loop.no_program())
     assert status == loop.LIMIT and ledger[2] == 1 and ledger[1] == dt, what
     got_u, got_v = (un, vn) if ledger[7] else (u1, v1)
     assert np.array_equal(got_u, want_u) and np.array_equal(got_v, want_v), what

@@ -31,7 +31,7 @@ import numpy as np
 from grainflow.errors import ScenarioError
 
 __all__ = ["ARITY", "CONSTANTS", "FUNCTIONS", "MAX_DEPTH", "MAX_LENGTH", "evaluate", "names_in",
-           "parse"]
+           "parse", "program"]
 
 
 def _minimum(*args: Any) -> Any:
@@ -337,3 +337,128 @@ def _read_only(value: Any) -> Any:
         view.flags.writeable = False
         return view
     return value
+
+
+#: Functions whose NumPy loops take a boolean argument at half precision (``exp(x > 0)`` is a
+#: float16 value): an expression calling one on a comparison is not compiled.
+_HALF_ON_BOOL = frozenset(("exp", "log", "sqrt", "sin", "cos", "tan", "arctan", "tanh",
+                           "arctan2", "hypot", "heaviside"))
+
+
+def program(text: str, space: tuple[str, ...], scalars: Mapping[str, float],
+            where: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The expression as a program for :func:`grainflow.kernels.program.evaluate`.
+
+    Parameters
+    ----------
+    text
+        A whitelisted expression (checked by :func:`parse`).
+    space
+        The names of the coordinates, in the order ``x``, ``y``.
+    scalars
+        Every other variable the expression may use, with its value, except ``t``.
+    where
+        Location for error messages.
+
+    Returns
+    -------
+    (prog, consts) or None
+        An ``(m, 2)`` int64 array of ``(op, arg)`` pairs in postfix order and the float64
+        constants it pushes; ``None`` for an expression whose NumPy evaluation the program
+        cannot reproduce (a transcendental function or a power of a comparison, which NumPy
+        evaluates at half precision).
+    """
+    from grainflow.kernels import program as P
+
+    tree = parse(text, (*space, *scalars, "t"), where)
+    code: list[tuple[int, int]] = []
+    consts: list[float] = []
+
+    def push_const(value: float) -> None:
+        code.append((P.PUSH_C, len(consts)))
+        consts.append(float(value))
+
+    def spatial(node: ast.AST) -> bool:
+        return any(isinstance(n, ast.Name) and n.id in space for n in ast.walk(node))
+
+    def boolean(node: ast.AST) -> bool:
+        if isinstance(node, ast.Compare | ast.BoolOp):
+            return True
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.Not):
+            return True
+        if isinstance(node, ast.IfExp):
+            return boolean(node.body) and boolean(node.orelse)
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            if node.func.id in ("abs", "minimum", "maximum", "min", "max"):
+                return all(boolean(a) for a in node.args)
+            if node.func.id == "where":
+                return boolean(node.args[1]) and boolean(node.args[2])
+        return False
+
+    class _Refuse(Exception):
+        pass
+
+    def emit(node: ast.AST) -> None:
+        if isinstance(node, ast.Constant):
+            push_const(float(node.value))  # type: ignore[arg-type]  # numbers only
+        elif isinstance(node, ast.Name):
+            if node.id in space:
+                code.append((P.PUSH_X if node.id == space[0] else P.PUSH_Y, 0))
+            elif node.id == "t":
+                code.append((P.PUSH_T, 0))
+            else:
+                push_const(scalars[node.id] if node.id in scalars else CONSTANTS[node.id])
+        elif isinstance(node, ast.BinOp):
+            if isinstance(node.op, ast.Pow) and (boolean(node.left) or boolean(node.right)):
+                raise _Refuse
+            emit(node.left)
+            emit(node.right)
+            op = P.BINARY[type(node.op).__name__]
+            if op == P.POW and not (spatial(node.left) and not spatial(node.right)):
+                op = P.POW_PLAIN  # NumPy's scalar fast paths apply to an array base only
+            code.append((op, 0))
+        elif isinstance(node, ast.UnaryOp):
+            emit(node.operand)
+            code.append((P.UNARY[type(node.op).__name__], 0))
+        elif isinstance(node, ast.Compare):
+            left = node.left
+            for i, (cmp, right) in enumerate(zip(node.ops, node.comparators, strict=True)):
+                emit(left)
+                emit(right)
+                code.append((P.COMPARE[type(cmp).__name__], 0))
+                if i:
+                    code.append((P.AND, 0))
+                left = right
+        elif isinstance(node, ast.BoolOp):
+            emit(node.values[0])
+            for value in node.values[1:]:
+                emit(value)
+                code.append((P.AND if isinstance(node.op, ast.And) else P.OR, 0))
+        elif isinstance(node, ast.IfExp):
+            emit(node.test)
+            emit(node.body)
+            emit(node.orelse)
+            code.append((P.WHERE, 0))
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            name = node.func.id
+            if name in _HALF_ON_BOOL and any(boolean(a) for a in node.args):
+                raise _Refuse
+            op = P.CALLS[name]
+            if op in (P.MINIMUM, P.MAXIMUM):
+                emit(node.args[0])
+                for arg in node.args[1:]:
+                    emit(arg)
+                    code.append((op, 0))
+                return
+            for arg in node.args:
+                emit(arg)
+            code.append((op, 0))
+        else:  # parse() admits nothing else
+            raise AssertionError(f"unchecked node {type(node).__name__}")
+
+    try:
+        emit(tree.body)
+    except _Refuse:
+        return None
+    prog = np.array(code, dtype=np.int64).reshape(-1, 2)
+    return prog, np.array(consts, dtype=np.float64)

@@ -241,6 +241,23 @@ class Source:
             self._zero = self._fixed is not None and not self._fixed.any()
         return self._zero
 
+    def program(self) -> tuple[np.ndarray, ...] | None:
+        """A source that depends on time as a program for the compiled loop:
+        ``(prog, consts, xs, ys)`` (see :func:`grainflow.expressions.program`), or ``None``
+        (a fixed source, or one the program cannot reproduce: it is evaluated with NumPy
+        before every step)."""
+        if self._text is None:
+            return None
+        two = isinstance(self._grid, Grid2D)
+        compiled = expressions.program(self._text, ("x", "y") if two else ("x",),
+                                       {"L": float(self._grid.length)}, self._where)
+        if compiled is None:
+            return None
+        xs = np.ascontiguousarray(self._grid.x, dtype=float)
+        ys = (np.ascontiguousarray(self._grid.y, dtype=float) if two  # type: ignore[union-attr]
+              else np.zeros(1))
+        return (*compiled, xs, ys)
+
     def at(self, t: float) -> np.ndarray:
         """The source on the grid at time ``t``."""
         if self._fixed is not None:

@@ -25,9 +25,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 
-from grainflow.kernels import checks, loop, stencil_codegen
+from grainflow.kernels import checks, loop, program, stencil_codegen
 from grainflow.scenario import Source
 
 __all__ = [
@@ -269,10 +270,18 @@ class _Burst:
         self.measure = measure
         self.source_sum = 0.0 if source_sum is None else source_sum
         self.timed = source.time_dependent
-        self.f = np.ascontiguousarray(source.at(0.0), dtype=float)
+        self.f = np.array(source.at(0.0), dtype=float)  # the loop writes a timed source here
         self.u_new, self.v_new = np.empty_like(state.u), np.empty_like(state.v)
         cells = int(np.prod(state.u.shape))
-        self.burst = 1 if self.timed else max(1, min(BURST, _BURST_CELLS // cells))
+        self.src = loop.no_program()
+        compiled = source.program() if self.timed else None
+        if compiled is not None:  # evaluated in the compiled loop, one stack per thread
+            depth = max(1, program.stack_depth(compiled[0]))
+            bands = max(1, min(numba.get_num_threads(), self.f.shape[0]))
+            self.src = (*compiled, np.zeros((bands, depth, state.u.shape[-1])))
+        # a source evaluated by NumPy is evaluated before every step, by Python
+        self.by_python = self.timed and compiled is None
+        self.burst = 1 if self.by_python else max(1, min(BURST, _BURST_CELLS // cells))
         if control.burst is not None:
             self.burst = max(1, min(self.burst, control.burst))
         self.ledger = np.zeros(8)
@@ -284,8 +293,18 @@ class _Burst:
         limit = state.steps + self.burst
         if c.max_steps is not None:
             limit = min(limit, c.max_steps)
-        if self.timed:  # evaluated at the start of each step, as the stepper always has
+        if self.by_python:  # evaluated at the start of each step
             self.f = np.ascontiguousarray(self.source.at(state.t), dtype=float)
+        status = self._advance(state, limit, target, t_tol, info, self.src)
+        if status == loop.SOURCE:  # the program flagged a value: NumPy evaluates (or says
+            self.f = np.array(self.source.at(state.t), dtype=float)  # what is wrong) ...
+            status = self._advance(state, state.steps + 1, target, t_tol, info,
+                                   loop.no_program())  # ... and the step runs with it
+        return status
+
+    def _advance(self, state: RunState, limit: int, target: float, t_tol: float,
+                 info: np.ndarray, src: tuple[np.ndarray, ...]) -> int:
+        c = self.control
         ctl = loop.control(target, t_tol, c.cfl, math.inf if c.dt_max is None else c.dt_max,
                            c.max_halvings, limit, state.max_bound, self.tol, self.still,
                            self.enforce, self.bound, self.source.is_zero, self.timed,
@@ -294,7 +313,7 @@ class _Burst:
         ledger[:] = (state.t, state.dt, state.steps, state.rejected, state.inflow,
                      state.outflow, math.nan, 0.0)
         status = int(loop.ADVANCE[self.code](state.u, state.v, self.u_new, self.v_new, self.f,
-                                             self.ws, self.prm, ctl, info, ledger))
+                                             self.ws, self.prm, ctl, info, ledger, src))
         if ledger[7]:  # the state ended in the other pair of buffers
             state.u, self.u_new = self.u_new, state.u
             state.v, self.v_new = self.v_new, state.v

@@ -23,7 +23,11 @@ Arguments, all plain: the state ``u, v`` and the buffers ``u_new, v_new`` (the l
 ``ledger[7]`` says whether the state ends in the buffers), the source ``f``, the family's
 workspace ``ws`` (a tuple of arrays) and parameters ``prm`` (a tuple of numbers, see
 :data:`FAMILIES`), the control ``ctl``, ``info`` (the check's output) and ``ledger``:
-``[t, dt, steps, rejected, inflow, outflow, static_time, swapped]``.
+``[t, dt, steps, rejected, inflow, outflow, static_time, swapped]``. A source that depends on
+time comes as ``src = (prog, consts, xs, ys, stack)``, a program of
+:mod:`grainflow.kernels.program` evaluated into ``f`` at the start of every step (an empty
+program: ``f`` is given; :func:`no_program`); a value it flags stops the loop (``SOURCE``)
+before the step, for the caller to evaluate the source its own way.
 """
 
 from __future__ import annotations
@@ -40,16 +44,17 @@ from grainflow.kernels import (
     continuum2d,
     discrete1d,
     discrete2d,
+    program,
     rates,
     stages,
     stencil_codegen,
 )
 
 __all__ = ["ADVANCE", "FAILED", "FAMILIES", "LIMIT", "LIMITER_FAILED", "NONFINITE", "REACHED",
-           "STALLED", "STATIC", "control"]
+           "SOURCE", "STALLED", "STATIC", "control", "no_program"]
 
 #: Why the loop returned.
-REACHED, LIMIT, STATIC, FAILED, STALLED, NONFINITE = 0, 1, 2, 3, 4, 5
+REACHED, LIMIT, STATIC, FAILED, STALLED, NONFINITE, SOURCE = 0, 1, 2, 3, 4, 5, 6
 
 #: The check code of a conservative step whose limiter did not settle.
 LIMITER_FAILED = 99
@@ -185,7 +190,7 @@ def _entry(code: int) -> Any:
     @njit(cache=True)
     def advance(u: np.ndarray, v: np.ndarray, u_new: np.ndarray, v_new: np.ndarray,
                 f: np.ndarray, ws: Any, prm: Any, ctl: Any, info: np.ndarray,
-                ledger: np.ndarray) -> int:
+                ledger: np.ndarray, src: Any) -> int:
         (target, t_tol, cfl, dt_max, max_halvings, step_limit, max_bound, tol, still, enforce,
          bound, source_zero, timed, measure, source_sum) = ctl
         t = ledger[0]
@@ -204,6 +209,16 @@ def _entry(code: int) -> Any:
             if steps >= step_limit:
                 status = LIMIT
                 break
+            if timed and src[0].shape[0] > 0:  # the source at the start of the step
+                if (code == PAPER_1D or code == CONSERVATIVE_1D or code == HK_1D
+                        or code == MODIFIED_1D or code == BCRE_1D):
+                    fine = program.evaluate(src[0], src[1], src[2], src[3], t,
+                                            f.reshape((1, f.shape[0])), src[4])
+                else:
+                    fine = program.evaluate(src[0], src[1], src[2], src[3], t, f, src[4])
+                if not fine:
+                    status = SOURCE
+                    break
             # 1. the proposal: the model's stable step; max v from the last check
             if vmax < 0.0:
                 if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
@@ -370,6 +385,12 @@ def _entry(code: int) -> Any:
         return status
 
     return advance
+
+
+def no_program() -> tuple[np.ndarray, ...]:
+    """The ``src`` of a run whose ``f`` is given: an empty program."""
+    return (np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(1), np.zeros(1),
+            np.zeros((1, 1, 1)))
 
 
 @njit(cache=True, inline="always")
