@@ -28,7 +28,8 @@ Sections:
 ``whole``    ``simulate()`` end to end on a 1023^2 pile (one thread and more): both discrete
              variants with 4 and 16 directions, ``hk`` and ``modified``, each with two saved
              frames written to netCDF, interleaved with the fused C loop (the 4-direction
-             step); the whole-run targets.
+             step); the 1-D models on N = 1024, and ``hk`` with a source that depends on
+             ``t``; the whole-run targets.
 ``hk``       the 1-D Hadeler-Kuttler model at N = 1024 against the same scheme as a py-pde
              custom numba PDE (``pypde_hk.py``).
 
@@ -670,6 +671,13 @@ WHOLE_RUNS: tuple[tuple[str, int | None], ...] = (
     ("discrete-conservative", 16), ("hk", None), ("modified", None))
 
 
+#: The 1-D runs of the ``whole`` section: ``(model, source)``; a source that depends on ``t``
+#: runs in the compiled loop too.
+WHOLE_RUNS_1D: tuple[tuple[str, str], ...] = (
+    ("discrete", "0"), ("discrete-conservative", "0"), ("hk", "0"), ("modified", "0"),
+    ("hk", "0.5*(x > 0.45)*(x < 0.55)*(1 + sin(t))"))
+
+
 def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[Row]:
     """``simulate()`` of the 2-D pile, end to end (the scenario's layers, the loop, two saved
     frames, the netCDF file), interleaved with the fused C loop of the 4-direction step."""
@@ -698,20 +706,39 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
                 meta[f"{label}@{t}"] = {"name": f"grainflow run {label}", "threads": t,
                                         "ref": f"C@{t}", "model": model}
         counts = dict.fromkeys(variants, steps)
+        for model, source in WHOLE_RUNS_1D:  # 1-D, one thread: 1025 nodes
+            sc8 = pile_1d(8, model, max_steps=3, source=source)
+            simulate(sc8)
+            label = f"{model}, 1-D" + (f", f = {source}" if source != "0" else "")
+
+            def run1(count: int, model: str = model, source: str = source,
+                     key: str = f"{label}@1") -> None:
+                sc = pile_1d(1024, model, max_steps=count, t_end=1e3, source=source)
+                with gthreads.using(1):
+                    ds = simulate(sc, out=out_dir / "run.nc", overwrite=True)
+                taken[key] = int(ds.attrs["steps"])
+            variants[f"{label}@1"] = run1
+            meta[f"{label}@1"] = {"name": f"grainflow run {label}", "threads": 1,
+                                  "model": model, "grid": "1024"}
+            counts[f"{label}@1"] = 20_000
         best = interleaved(variants, counts, repeats)
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
-    rates = {k: taken.get(k, counts[k]) * nodes / best[k] / 1e6 for k in variants}
+    size = {k: 1025 if meta.get(k, {}).get("grid") else nodes for k in variants}
+    rates = {k: taken.get(k, counts[k]) * size[k] / best[k] / 1e6 for k in variants}
     rows: list[Row] = []
     for key, m in meta.items():
         c_key = m.get("ref")
         share = CPU_SHARE.get(key, math.nan) / m["threads"]
         note = "" if share > 0.85 else (f"contended: {share:.0%} of {m['threads']} core(s) "
                                         "during the best repeat")
-        if m.get("model") and not key.startswith(("discrete@", "discrete-conservative@")):
+        one_d = bool(m.get("grid"))
+        if one_d:
+            c_key = None
+        elif m.get("model") and not key.startswith(("discrete@", "discrete-conservative@")):
             note = "; ".join(x for x in ("against the 4-direction C loop (no C loop of this "
                                          "scheme)", note) if x)
-        rows.append(row("whole", m["name"], f"{n}^2", threads=m["threads"],
+        rows.append(row("whole", m["name"], m.get("grid", f"{n}^2"), threads=m["threads"],
                         steps=taken.get(key, counts[key]), seconds=best[key], mcups=rates[key],
                         vs_c=rates[key] / rates[c_key] if c_key in rates else None,
                         cpu_share=share, note=note))
@@ -854,8 +881,16 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
         u, v = 0.5 * (u + u1 + dt * du), 0.5 * (v + v1 + dt * dv)
     pp(100)
     diff = max(float(np.abs(state.data[0] - u).max()), float(np.abs(state.data[1] - v).max()))
-    counts = {"gf": steps, "pp": steps}  # the warm-up round may lengthen a short variant
-    best = interleaved({"gf": gf, "pp": pp}, counts, args.repeats)
+    timed = f"{src} + 0*t"  # the same source, as one that depends on t: a compiled program
+
+    def gf_timed(count: int) -> None:
+        gf_timed.ds = simulate(  # type: ignore[attr-defined]
+            pile_1d(n, "hk", max_steps=count, t_end=1e3, source=timed))
+
+    counts = {"gf": steps, "pp": steps, "timed": steps}  # the warm-up may lengthen a variant
+    best = interleaved({"gf": gf, "pp": pp, "timed": gf_timed}, counts, args.repeats)
+    ds_t = gf_timed.ds  # type: ignore[attr-defined]
+    t_rate = int(ds_t.attrs["steps"]) * nodes / float(ds_t.attrs["wall_seconds"]) / 1e6
     ds = gf.ds  # type: ignore[attr-defined]
     g_steps = int(ds.attrs["steps"])
     g_rate = g_steps * nodes / float(ds.attrs["wall_seconds"]) / 1e6
@@ -875,10 +910,14 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
             note=f"compiled loop, compilation excluded; one solve() costs {compile_s:.1f} s "
                  f"more (it recompiles on every solve); same scheme: differs from grainflow's "
                  f"tendency by {diff:.1e} after 100 steps"),
+        row("hk", "grainflow hk, source f(t) compiled (whole stepper)", str(n), threads=1,
+            steps=int(ds_t.attrs["steps"]), seconds=float(ds_t.attrs["wall_seconds"]),
+            mcups=t_rate, vs_pypde=t_rate / p_rate,
+            note=f"f = {timed!r}, evaluated by the loop before every step"),
         row("hk", "grainflow hk, every step in the Python loop", str(n), threads=1,
             steps=py_steps, seconds=py_seconds, mcups=py_rate, vs_pypde=py_rate / p_rate,
-            note="Control(compiled=False): what the compiled loop saves; the loop of 2-D "
-                 "tables and time-dependent sources"),
+            note="Control(burst=1): what the compiled loop saves; a source that depends on t "
+                 "runs so only when its expression cannot be compiled"),
     ]
 
 

@@ -277,7 +277,7 @@ class _Burst:
         compiled = source.program() if self.timed else None
         if compiled is not None:  # evaluated in the compiled loop, one stack per thread
             depth = max(1, program.stack_depth(compiled[0]))
-            bands = max(1, min(numba.get_num_threads(), self.f.shape[0]))
+            bands = 1 if cells < _PARALLEL_SOURCE_CELLS else max(1, numba.get_num_threads())
             self.src = (*compiled, np.zeros((bands, depth, state.u.shape[-1])))
         # a source evaluated by NumPy is evaluated before every step, by Python
         self.by_python = self.timed and compiled is None
@@ -323,6 +323,9 @@ class _Burst:
         self.static_time = float(ledger[6])
         return status
 
+
+#: Fewest nodes on which a compiled source is evaluated by more than one thread.
+_PARALLEL_SOURCE_CELLS = 65_536
 
 #: Node-steps per stretch of the compiled loop on a large table (about a tenth of a second),
 #: so that progress, Ctrl-C and checkpoints are seen often.

@@ -257,8 +257,8 @@ def evaluate(prog: np.ndarray, consts: np.ndarray, xs: np.ndarray, ys: np.ndarra
     """Run ``prog`` on every node: ``out[k, i] = f(xs[i], ys[k], t)``.
 
     ``stack`` is ``(bands, depth, nx)``, one stack of rows per band of rows (the bands run in
-    parallel; the result does not depend on their number). Returns ``False`` if any value is
-    not finite, at any stage, or the result is negative somewhere.
+    parallel, one band runs serially; the result does not depend on their number). Returns
+    ``False`` if any value is not finite, at any stage, or the result is negative somewhere.
 
     Notes
     -----
@@ -266,9 +266,21 @@ def evaluate(prog: np.ndarray, consts: np.ndarray, xs: np.ndarray, ys: np.ndarra
     """
     ny = out.shape[0]
     bands = stack.shape[0]
+    if bands == 1:  # a small table: no parallel region to start
+        return _rows(prog, consts, xs, ys, t, out, stack[0], 0, ny)
     bad = 0
     for b in prange(bands):
-        for k in range(ny * b // bands, ny * (b + 1) // bands):
-            if not _row(prog, consts, xs, ys[k], t, out[k], stack[b]):
-                bad += 1
+        if not _rows(prog, consts, xs, ys, t, out, stack[b], ny * b // bands,
+                     ny * (b + 1) // bands):
+            bad += 1
     return bad == 0
+
+
+@njit(cache=True)
+def _rows(prog: np.ndarray, consts: np.ndarray, xs: np.ndarray, ys: np.ndarray, t: float,
+          out: np.ndarray, stack: np.ndarray, k0: int, k1: int) -> bool:
+    fine = True
+    for k in range(k0, k1):
+        if not _row(prog, consts, xs, ys[k], t, out[k], stack):
+            fine = False
+    return fine
