@@ -1,8 +1,9 @@
 """Whole runs whose arrays are kept bit for bit (``tests/data/baselines.npz``).
 
 A change that is meant to make the code faster or tidier must not change a single bit of what
-a run computes. :data:`CASES` are small runs of the shipped examples with every model, in 1-D
-and 2-D, with and without a source (one that depends on time too), with 4 and 16 directions;
+a run computes. :data:`CASES` are small runs of every shipped example with every model it
+accepts (1-D examples with all five, 2-D ones with the four that run in 2-D), with and without a
+source (one that depends on time too), with 4, 8 and 16 directions and both 2-D exchange slopes;
 ``python tests/baselines.py`` records their frames, and ``tests/test_baselines.py`` runs them
 again and compares. Record them again only when a change is meant to change results, and say
 so in its commit.
@@ -36,6 +37,31 @@ CASES: list[tuple[str, dict[str, Any]]] = [
     ("wall", {**_2D, "run.t_end": 1.0}),
 ]
 
+#: The shipped examples by dimension; every one runs with every model it accepts.
+EXAMPLES_1D = ("cavity-fill", "conveyor", "corner", "example-7.1", "example-7.2",
+               "geyser-cavity", "geyser-ledge", "pile", "stationary-pile")
+EXAMPLES_2D = ("cone", "crater", "diamond", "pyramid", "wall")
+MODELS_1D = ("discrete", "discrete-conservative", "hk", "modified", "bcre")
+MODELS_2D = ("discrete", "discrete-conservative", "hk", "modified")
+
+CASES += [
+    *[(ex, {**_1D, "run.t_end": 1.0, "model.name": m}) for ex in EXAMPLES_1D for m in MODELS_1D],
+    *[(ex, {**_2D, "run.t_end": 1.0, "model.name": m}) for ex in EXAMPLES_2D for m in MODELS_2D],
+    # the 2-D options a model accepts: the 8-direction stencil, the axis exchange slope
+    *[("cone", {**_2D, "run.t_end": 1.0, "model.name": m, "model.directions": 8})
+      for m in ("discrete", "discrete-conservative")],
+    *[("crater", {**_2D, "run.t_end": 1.0, "model.name": m, "model.gradient": "axis"})
+      for m in ("hk", "modified")],
+]
+
+
+def _unique(cases: list[tuple[str, dict[str, Any]]]) -> list[tuple[str, dict[str, Any]]]:
+    seen: dict[str, tuple[str, dict[str, Any]]] = {}
+    for case in cases:
+        seen.setdefault(key(*case), case)
+    return list(seen.values())
+
+
 _FIELDS = ("u", "v", "mass", "inflow", "outflow", "max_slope", "steps")
 
 
@@ -57,6 +83,9 @@ def run_case(example: str, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
     out["time"] = np.asarray(ds["time"].values)
     out["rejected"] = np.asarray(int(ds.attrs["rejected_steps"]))
     return out
+
+
+CASES = _unique(CASES)
 
 
 def record() -> None:
