@@ -129,7 +129,7 @@ def grainflow_command() -> list[str]:
 
 def pile_1d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0,
             source: str = "0") -> Any:
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     run: dict[str, Any] = {"t_end": t_end, "save_every": t_end}
     if max_steps is not None:
@@ -147,7 +147,7 @@ def conveyor_1d(n: int, model: str) -> Any:
     """The ``conveyor`` example (a source on an empty table; slopes reach the critical one),
     one frame at the end."""
     from grainflow.examples import example_path
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     return Scenario.from_toml(example_path("conveyor")).with_overrides(
         {"model.name": model, "grid.n": n, "run.save_every": 3.0})
@@ -155,7 +155,7 @@ def conveyor_1d(n: int, model: str) -> Any:
 
 def pile_2d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0,
             directions: int | None = None) -> Any:
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     run: dict[str, Any] = {"t_end": t_end, "save_every": t_end}
     if max_steps is not None:

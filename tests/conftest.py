@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 
 
 @pytest.fixture(autouse=True)

@@ -20,7 +20,7 @@ from grainflow.models.base import Params
 from grainflow.models.discrete import PaperDiscrete, reference_shares_2d
 from grainflow.models.discrete_conservative import ConservativeDiscrete
 from grainflow.plotting2d import section_heights
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 from grainflow.simulation import simulate
 from test_2d_kernels import random_grid, random_state
 

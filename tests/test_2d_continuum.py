@@ -17,10 +17,10 @@ from grainflow.grids import Grid2D
 from grainflow.kernels.gradient2d import DIRECTIONS
 from grainflow.models import hk, modified, plane_reference
 from grainflow.models.base import Params
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
+from grainflow.scenarios.tableedge import MIN_FRACTION
 from grainflow.simulation import simulate
 from grainflow.stepping import Control, RunState, evolve
-from grainflow.tableedge import MIN_FRACTION
 from test_2d_kernels import random_grid, random_state
 
 

@@ -226,7 +226,7 @@ def _wait_for_a_checkpoint_past_zero(proc: subprocess.Popen[bytes], ckpt: Path) 
 def test_sigkill_then_resume_gives_the_uninterrupted_arrays(tmp_path: Path) -> None:
     import xarray as xr
 
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     scenario_file = tmp_path / "long.toml"
     scenario_file.write_text(LONG)

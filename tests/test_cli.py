@@ -231,7 +231,7 @@ def test_compiling_is_announced_only_when_it_takes_long() -> None:
 
 
 def test_warm_up_runs_the_scenarios_model_on_a_tiny_table() -> None:
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
     from grainflow.warmup import tiny, warm
 
     sc = tiny("discrete-conservative", 2, "timed", 16)

@@ -439,7 +439,7 @@ def test_continuum_models_run_every_1d_example(name: str) -> None:
     """Coarse, short runs: no step failure, guarantees hold, flux forms keep the ledger."""
     from grainflow.diagnostics import property_report
     from grainflow.examples import example_path, list_examples
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     for example in list_examples():
         base = Scenario.from_toml(example_path(example))

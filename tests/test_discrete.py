@@ -133,7 +133,7 @@ def test_section_5_properties_at_every_saved_time(tmp_path_factory, heights, rol
 
 
 def _with_arrays(sc, u, v, folder):
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     np.save(folder / "u.npy", u)
     np.save(folder / "v.npy", v)

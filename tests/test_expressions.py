@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from grainflow.errors import ScenarioError
-from grainflow.expressions import evaluate
+from grainflow.scenarios.expressions import evaluate
 
 X = np.linspace(0.0, 1.0, 11)
 

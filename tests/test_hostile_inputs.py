@@ -33,7 +33,7 @@ from click.testing import CliRunner, Result
 from grainflow import checkpoint, cluster, limits, locks
 from grainflow.cli import main
 from grainflow.io import open_result
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 from grainflow.simulation import checkpoint_path, simulate
 
 PILE = """

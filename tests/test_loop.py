@@ -11,7 +11,7 @@ import pytest
 from conftest import make_scenario
 from grainflow import stepping
 from grainflow.kernels import loop
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 from grainflow.simulation import prepare
 
 

@@ -19,7 +19,7 @@ from grainflow.plotting import (
     pick_times,
     plot_paper_figure,
 )
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 from grainflow.simulation import simulate
 
 MODELS = ("discrete", "discrete-conservative")

@@ -8,7 +8,7 @@ import pytest
 
 from grainflow import simulate
 from grainflow.examples import example_path
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 
 
 def _example(name: str, **overrides: object) -> Scenario:

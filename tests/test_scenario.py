@@ -10,7 +10,7 @@ import pytest
 
 from conftest import make_scenario
 from grainflow.errors import ScenarioError
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 
 PILE = """
 [model]
@@ -169,3 +169,29 @@ def test_another_model_drops_the_stencil_of_a_discrete_scenario() -> None:
     assert sc.params.directions == 16
     assert sc.with_overrides({"model.name": "hk"}).params.directions == 4
     assert sc.with_overrides({"model.name": "discrete"}).params.directions == 16
+
+
+def test_typed_sections_hold_every_schema_key() -> None:
+    import dataclasses
+
+    from grainflow.scenarios import SCHEMA
+
+    sc = make_scenario(run={"save_at": [0.0, 0.5, 1.0]}, grid={"n": [8, 6], "length": [1.0, 0.75]},
+                        initial={"u": "0", "v": "0"})
+    for section, keys in SCHEMA.items():
+        typed = getattr(sc.sections, section)
+        assert [f.name for f in dataclasses.fields(typed)] == list(keys)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(typed, next(iter(keys)), None)
+    assert sc.sections.grid.n == (8, 6) and sc.sections.run.save_at == (0.0, 0.5, 1.0)
+    assert sc.sections.model.name == sc.model == "discrete"
+
+
+def test_initial_layers_and_source_are_made_once() -> None:
+    sc = make_scenario(source={"f": "0.5*x"})
+    u1, v1 = sc.initial_state()
+    u1 += 1.0  # a run advances its layers in place: the scenario's stay as they were
+    u2, v2 = sc.initial_state()
+    assert u2 is not u1 and not np.array_equal(u1, u2) and np.array_equal(v1, v2)
+    assert u2.max() == pytest.approx(0.4)
+    assert sc.source() is sc.source()

@@ -14,7 +14,7 @@ import numpy as np
 def main() -> None:
     from grainflow import threads
     from grainflow.models import MODELS
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
     from grainflow.simulation import simulate
 
     disk = "((x - 0.5)**2 + (y - 0.5)**2 < 0.48**2)"

@@ -34,7 +34,7 @@ def run(model: str, n: int, t_end: float, cfl: float | None, mask: bool = False)
     import tempfile
     from pathlib import Path
 
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
     from grainflow.simulation import simulate
 
     table = f"(x - 0.5)**2 + (y - 0.5)**2 < {RADIUS}**2"

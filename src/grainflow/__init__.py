@@ -20,7 +20,7 @@ from typing import Any
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "Scenario": "grainflow.scenario",
+    "Scenario": "grainflow.scenarios",
     "ScenarioError": "grainflow.errors",
     "SimulationError": "grainflow.errors",
     "simulate": "grainflow.simulation",

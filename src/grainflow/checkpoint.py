@@ -151,7 +151,7 @@ def read(path: str | Path, max_bytes: int | None = None) -> Checkpoint:
         the right sign, layers that are not finite), in one line saying which and that the
         run must start again without ``--resume``.
     """
-    from grainflow.inputs import open_regular
+    from grainflow.readers import open_regular
 
     path = Path(path)
     if not path.exists():

@@ -147,7 +147,7 @@ def load_scenario(target: str, overrides: dict[str, Any] | None = None) -> Any:
     """A scenario from a file path or a shipped example's name."""
     from grainflow.errors import ScenarioError
     from grainflow.examples import example_path
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     try:
         path = Path(target)
@@ -485,8 +485,8 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
 def plot(result: Path, out: Path | None, animate: Path | None) -> None:
     """Plot a result file written by 'grainflow run'."""
     from grainflow.errors import ScenarioError, one_line
-    from grainflow.inputs import check_result
     from grainflow.io import open_result
+    from grainflow.readers import check_result
 
     if not result.exists():
         _fail(f"{result}: no such file or folder")

@@ -17,7 +17,7 @@ import numpy as np
 
 from grainflow.errors import ScenarioError
 from grainflow.fields import label
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 
 __all__ = ["check_runnable", "compare", "comparison_rows", "parse_models", "plot_comparison"]
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["ScenarioError", "SimulationError", "one_line"]
+__all__ = ["ScenarioError", "SimulationError", "did_you_mean", "one_line"]
 
 
 class ScenarioError(ValueError):
@@ -42,3 +44,10 @@ def one_line(error: BaseException | str, limit: int = 240) -> str:
     text longer than ``limit`` characters is cut with an ellipsis."""
     text = " ".join(str(error).split()) or type(error).__name__
     return text if len(text) <= limit else text[: limit - 3].rstrip() + "..."
+
+
+def did_you_mean(name: str, options: Iterable[str], cutoff: float = 0.6) -> str:
+    """The hint ``"; did you mean 'x'?"`` naming the option closest to ``name``, or ``""`` when
+    none is close enough (:func:`difflib.get_close_matches` with ``cutoff``)."""
+    match = difflib.get_close_matches(name, list(options), n=1, cutoff=cutoff)
+    return f"; did you mean {match[0]!r}?" if match else ""

@@ -23,7 +23,7 @@ from pathlib import Path
 from grainflow import checkpoint, locks
 from grainflow.errors import ScenarioError
 from grainflow.io import is_zarr, remove_litter
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 
 __all__ = [
     "FINISHED",

@@ -29,7 +29,7 @@ from grainflow.errors import ScenarioError, SimulationError, one_line
 from grainflow.io import FrameRecorder, ZarrWriter, is_zarr, partial_path, write
 from grainflow.models import MODELS
 from grainflow.outputs import checkpoint_path
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 from grainflow.stepping import Control, Outcome, RunState, StepFailure, evolve
 
 __all__ = ["checkpoint_path", "prepare", "simulate"]
@@ -139,7 +139,7 @@ def simulate(
     Parameters
     ----------
     scenario
-        A :class:`~grainflow.scenario.Scenario`, or the path of a scenario file.
+        A :class:`~grainflow.scenarios.Scenario`, or the path of a scenario file.
     model
         Run this registered model instead of the scenario's ``[model] name``.
     on_frame

@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from grainflow.kernels import checks, loop, stencil_codegen
-from grainflow.scenario import Source
+from grainflow.scenarios import Source
 
 __all__ = [
     "BURST", "SCHEMES", "Control", "Outcome", "RunState", "StepCheck", "StepFailure", "evolve",

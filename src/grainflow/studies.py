@@ -32,7 +32,7 @@ from grainflow.errors import ScenarioError
 from grainflow.grids import Grid1D
 from grainflow.io import atomic_file
 from grainflow.models import MODELS
-from grainflow.scenario import Scenario
+from grainflow.scenarios import Scenario
 
 __all__ = [
     "STUDY_MODELS",

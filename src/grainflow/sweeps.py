@@ -31,7 +31,6 @@ variables.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import itertools
 import math
@@ -45,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.errors import ScenarioError, SimulationError, one_line
-from grainflow.scenario import SCHEMA, Scenario, read_toml
+from grainflow.errors import ScenarioError, SimulationError, did_you_mean, one_line
+from grainflow.scenarios import SCHEMA, Scenario, read_toml
 
 __all__ = [
     "INLINE",
@@ -90,17 +89,13 @@ _TOP_KEYS = {
 }
 
 
-def _hint(name: str, options: Sequence[str]) -> str:
-    match = difflib.get_close_matches(name, list(options), n=1, cutoff=0.5)
-    return f"; did you mean {match[0]!r}?" if match else ""
-
-
 def _check_key(dotted: str, where: str) -> None:
     section, _, key = dotted.partition(".")
     all_keys = [f"{s}.{k}" for s, keys in SCHEMA.items() for k in keys]
     if section not in SCHEMA or key not in SCHEMA[section]:
+        hint = did_you_mean(dotted, all_keys, cutoff=0.5)
         raise ScenarioError(
-            f"{where}: {dotted!r} is not a scenario key{_hint(dotted, all_keys)} "
+            f"{where}: {dotted!r} is not a scenario key{hint} "
             "(keys are 'section.key', e.g. 'model.beta')"
         )
 
@@ -183,7 +178,8 @@ class Sweep:
 
         for key in data:
             if key not in _TOP_KEYS:
-                raise ScenarioError(f"{origin}: unknown key {key!r}{_hint(key, list(_TOP_KEYS))} "
+                hint = did_you_mean(key, list(_TOP_KEYS), cutoff=0.5)
+                raise ScenarioError(f"{origin}: unknown key {key!r}{hint} "
                                     f"(valid: {', '.join(_TOP_KEYS)})")
         fmt = data.get("format", "nc")
         if fmt not in ("nc", "zarr"):

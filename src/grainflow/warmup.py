@@ -21,7 +21,7 @@ __all__ = ["announcing", "tiny", "warm", "warm_all"]
 def tiny(model: str, ndim: int, source: str = "none", directions: int | None = None) -> Any:
     """A scenario of two steps on a tiny table that calls the kernels a run of ``model`` on a
     ``ndim``-D table calls; ``source`` is ``"none"``, ``"fixed"`` or ``"timed"``."""
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     f = {"none": "0", "fixed": "0.5*(x > 0.3)*(x < 0.7)",
          "timed": "0.5*(x > 0.3)*(x < 0.7)*(t < 1)"}[source]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from grainflow.errors import ScenarioError
+from grainflow.errors import ScenarioError, did_you_mean
 
 __all__ = ["EXAMPLES_DIR", "example_path", "list_examples"]
 
@@ -29,10 +29,6 @@ def example_path(name: str) -> Path:
     """Path of the example scenario ``name`` (raises :class:`ScenarioError` if unknown)."""
     path = EXAMPLES_DIR / f"{name}.toml"
     if not path.exists():
-        import difflib
-
-        names = list(list_examples())
-        hint = difflib.get_close_matches(name, names, n=1)
-        extra = f"; did you mean {hint[0]!r}?" if hint else ""
+        extra = did_you_mean(name, list(list_examples()))
         raise ScenarioError(f"unknown example {name!r}{extra} (see 'grainflow example --list')")
     return path

@@ -19,7 +19,6 @@ evaluator can run out of stack; a result that is complex (``(-1)**0.5``) is refu
 from __future__ import annotations
 
 import ast
-import difflib
 import functools
 import math
 import operator
@@ -28,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.errors import ScenarioError
+from grainflow.errors import ScenarioError, did_you_mean
 
 __all__ = ["ARITY", "CONSTANTS", "FUNCTIONS", "MAX_DEPTH", "MAX_LENGTH", "evaluate", "names_in",
            "parse"]
@@ -196,8 +195,7 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
                                     "float can hold")
         elif isinstance(node, ast.Name):
             if node.id not in known and node.id not in FUNCTIONS:
-                hint = difflib.get_close_matches(node.id, sorted(known | set(FUNCTIONS)), n=1)
-                extra = f"; did you mean {hint[0]!r}?" if hint else ""
+                extra = did_you_mean(node.id, sorted(known | set(FUNCTIONS)))
                 names = ", ".join(sorted(known))
                 raise ScenarioError(
                     f"{where}: unknown name {node.id!r} in {text!r} (variables: {names}){extra}"
@@ -205,8 +203,7 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
         elif isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
                 name = node.func.id if isinstance(node.func, ast.Name) else ast.unparse(node.func)
-                hint = difflib.get_close_matches(name, sorted(FUNCTIONS), n=1)
-                extra = f"; did you mean {hint[0]!r}?" if hint else ""
+                extra = did_you_mean(name, sorted(FUNCTIONS))
                 raise ScenarioError(
                     f"{where}: {name!r} is not an allowed function in {text!r}{extra}"
                 )

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from grainflow import expressions
 from grainflow.errors import ScenarioError
 from grainflow.grids import ACTIVE, SINK, Grid2D
 from grainflow.kernels.gradient2d import DIRECTIONS
+from grainflow.scenarios import expressions
 
 __all__ = ["BISECTIONS", "MIN_FRACTION", "edge_fractions"]
 

@@ -1,0 +1,106 @@
+"""What a scenario's field keys describe, on the grid: expressions, files, masks, the source.
+
+A field (``[initial] u``, ``[source] f``) is an expression in the grid's coordinates (and
+``t`` for the source), evaluated by :mod:`grainflow.scenarios.expressions`, a number, or the
+path of a ``.npy`` / ``.nc`` file; a mask (``[grid] table``, ``walls``) is an expression in
+``x, y``, a number or a ``.npy`` / ``.png`` file. Files are read by :mod:`grainflow.readers`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grainflow import readers
+from grainflow.grids import Grid, Grid2D
+from grainflow.scenarios import expressions
+from grainflow.scenarios.admissible import check_finite_pour, check_nonnegative
+
+__all__ = ["Source", "evaluate_field", "load_field", "looks_like_path", "read_mask"]
+
+
+class Source:
+    """The source ``f(x, t) >= 0``, evaluated on the grid (once, unless it depends on ``t``)."""
+
+    def __init__(self, spec: Any, grid: Grid, base_dir: Path, where: str) -> None:
+        self._grid = grid
+        self._where = where
+        self._text: str | None = None
+        self._fixed: np.ndarray | None = None
+        if isinstance(spec, str) and not looks_like_path(spec):
+            depends = expressions.names_in(spec, (*grid.dims, "t", "L"), where)
+            if "t" in depends:
+                self._text = spec
+                self.at(0.0)  # validate at t = 0
+                return
+            self._fixed = evaluate_field(spec, grid, where, {"t": 0.0})
+        else:
+            self._fixed = load_field(spec, grid, base_dir, where)
+        check_nonnegative(self._fixed, grid, where, "f")
+        check_finite_pour(self._fixed, grid, where)
+        self._fixed.flags.writeable = False
+
+    @property
+    def time_dependent(self) -> bool:
+        """Whether ``f`` depends on ``t``."""
+        return self._text is not None
+
+    @property
+    def is_zero(self) -> bool:
+        """True for a source that is identically zero (no source)."""
+        if not hasattr(self, "_zero"):
+            self._zero = self._fixed is not None and not self._fixed.any()
+        return self._zero
+
+    def at(self, t: float) -> np.ndarray:
+        """The source on the grid at time ``t``."""
+        if self._fixed is not None:
+            return self._fixed
+        assert self._text is not None
+        values = evaluate_field(self._text, self._grid, f"{self._where} at t={t:g}", {"t": t})
+        check_nonnegative(values, self._grid, f"{self._where} at t={t:g}", "f")
+        check_finite_pour(values, self._grid, f"{self._where} at t={t:g}")
+        return values
+
+
+def looks_like_path(spec: str) -> bool:
+    return spec.strip().lower().endswith((".npy", ".nc"))
+
+
+def evaluate_field(text: str, grid: Grid, where: str, extra: Mapping[str, float]) -> np.ndarray:
+    env: dict[str, Any] = dict(grid.mesh() if isinstance(grid, Grid2D) else grid.coords())
+    env.update(extra)
+    env.setdefault("L", grid.length)
+    return expressions.evaluate(text, env, where, shape=grid.shape)
+
+
+def load_field(spec: Any, grid: Grid, base_dir: Path, where: str) -> np.ndarray:
+    if isinstance(spec, int | float):
+        return np.full(grid.shape, float(spec))
+    path = Path(spec)
+    if not path.is_absolute():
+        path = base_dir / path
+    if path.suffix.lower() == ".npy":
+        return readers.load_npy(path, where, grid.shape)
+    return readers.load_nc_field(path, where, where.rsplit(" ", 1)[-1], grid.shape)
+
+
+def read_mask(spec: Any, grid: Grid2D, base_dir: Path, where: str) -> np.ndarray:
+    """A boolean mask from an expression in x, y, a number, a .npy file or a .png image."""
+    if isinstance(spec, int | float):
+        return np.full(grid.shape, bool(spec))
+    text = str(spec).strip()
+    if not text.lower().endswith((".npy", ".png")):
+        env: dict[str, Any] = dict(grid.mesh())
+        env["L"] = grid.length
+        return expressions.evaluate(text, env, where, shape=grid.shape) != 0.0
+    path = Path(text)
+    if not path.is_absolute():
+        path = base_dir / path
+    if path.suffix.lower() == ".npy":
+        hint = "ny + 1 rows, nx + 1 columns; a .png mask is resampled"
+        return readers.load_npy(path, where, grid.shape, hint) != 0.0
+    return readers.load_png_mask(path, where, grid.shape)

@@ -1,0 +1,182 @@
+"""The scenario schema: every key of every section, its type, default and meaning.
+
+:data:`SCHEMA` is the reference of a scenario file's keys; :func:`validate` checks parsed TOML
+against it and fills in the defaults. Every problem is one line naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from grainflow.errors import ScenarioError, did_you_mean
+from grainflow.models import MODELS
+
+__all__ = ["MAX_FRAMES", "SCHEMA", "TOP_LEVEL", "Key", "suggest", "validate"]
+
+
+def suggest(name: str, options: list[str]) -> str:
+    """The "did you mean" hint of a scenario key, section or model name."""
+    return did_you_mean(name, options, cutoff=0.5)
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of the schema: its type, default and meaning."""
+
+    kind: str  # see _check_value: number, positive, int, str, field, extent, counts, mask, times
+    default: Any
+    doc: str
+    required: bool = False
+
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "model": {
+        "name": Key("str", "discrete", "model to run: " + ", ".join(MODELS)),
+        "alpha": Key("number", 1.0, "critical slope (tangent of the angle of repose), > 0"),
+        "beta": Key("number", 1.0, "transport coefficient of the rolling layer, >= 0"),
+        "gamma": Key("number", 1.0, "exchange rate between the layers, > 0"),
+        "s": Key("number", 1.0, "grain speed of the BCRE model (1.1), > 0"),
+        "gradient": Key("str", "norm", "2-D hk/modified exchange slope: 'norm' (|grad u| (8.6), "
+                        "the largest directional derivative at kinks) or 'axis' (the steepest "
+                        "axis slope, the counterpart of (8.4))"),
+        "directions": Key("int", None, "2-D discrete models: directions of the stencil, 4 "
+                          "(the axes, Section 8), 8 (and the diagonals) or 16 (and the knight's "
+                          "moves); default 4"),
+    },
+    "grid": {
+        "length": Key("extent", 1.0, "length of the table [0, length], or [Lx, Ly] for 2-D"),
+        "n": Key("counts", 200, "number of intervals; nodes x_0 .. x_n; [nx, ny] in 2-D"),
+        "table": Key(
+            "mask", None, "2-D: where the table is (expression in x, y, or a .npy/.png mask); "
+            "off it matter is lost"
+        ),
+        "walls": Key(
+            "mask", "none", "2-D: nodes that hold matter back: \"none\", \"all\" (every node "
+            "off the table), an expression in x, y, or a .npy/.png mask"
+        ),
+    },
+    "initial": {
+        "u": Key("field", "0", "initial standing layer: expression in x, or a .npy/.nc path"),
+        "v": Key("field", "0", "initial rolling layer: expression in x, or a .npy/.nc path"),
+    },
+    "source": {
+        "f": Key("field", "0", "source f(x, t) >= 0 added to the rolling layer"),
+    },
+    "run": {
+        "t_end": Key("positive", None, "end time", required=True),
+        "save_every": Key("positive", None, "interval between saved frames"),
+        "save_at": Key("times", None, "explicit list of times to save"),
+        "dt": Key("positive", None, "first (and largest) time step; the step still adapts"),
+        "max_steps": Key("int", None, "cap on accepted steps"),
+        "cfl": Key("positive", 0.9, "fraction of the model's stable step to use, <= 1"),
+        "checkpoint_every": Key(
+            "positive", 60.0, "wall-clock seconds between checkpoints (runs written to .zarr)"
+        ),
+    },
+}
+TOP_LEVEL = {"title": "a one-line title", "description": "what the scenario shows"}
+#: Most saved frames of a run (from save_every or save_at).
+MAX_FRAMES = 100_000
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters for a one-line message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _check_value(key: Key, value: Any, where: str) -> Any:
+    if key.kind in ("number", "positive", "nonneg"):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"{where} must be a number, got {_shown(value)}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ScenarioError(f"{where} must be finite, got {value}")
+        if key.kind == "positive" and value <= 0:
+            raise ScenarioError(f"{where} must be > 0, got {value:g}")
+        return value
+    if key.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{where} must be an integer, got {_shown(value)}")
+        return value
+    if key.kind == "str":
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where} must be a string, got {_shown(value)}")
+        return value
+    if key.kind == "field":
+        if isinstance(value, bool) or not isinstance(value, str | int | float):
+            raise ScenarioError(f"{where} must be an expression string, a number or a path")
+        return value
+    if key.kind == "extent":
+        if isinstance(value, list) and len(value) == 2:
+            return [_check_value(Key("positive", None, ""), v, where) for v in value]
+        if isinstance(value, list):
+            raise ScenarioError(f"{where} must be a number or a list [Lx, Ly], got {_shown(value)}")
+        return _check_value(Key("positive", None, ""), value, where)
+    if key.kind == "counts":
+        if isinstance(value, list) and len(value) == 2:
+            return [_check_value(Key("int", None, ""), v, where) for v in value]
+        if isinstance(value, list):
+            raise ScenarioError(
+                f"{where} must be an integer or a list [nx, ny], got {_shown(value)}"
+            )
+        return _check_value(Key("int", None, ""), value, where)
+    if key.kind == "mask":
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, str | int | float):
+            raise ScenarioError(f"{where} must be an expression string or a mask file path")
+        return value
+    if key.kind == "times":
+        if not isinstance(value, list) or not all(
+            isinstance(t, int | float) and not isinstance(t, bool) for t in value
+        ):
+            raise ScenarioError(f"{where} must be a list of numbers, got {_shown(value)}")
+        if len(value) > MAX_FRAMES + 1:
+            raise ScenarioError(f"{where} lists {len(value)} times; at most {MAX_FRAMES + 1}")
+        times = [float(t) for t in value]
+        for k, t in enumerate(times):
+            if not math.isfinite(t):
+                raise ScenarioError(f"{where} must hold finite numbers, got {t} at position {k}")
+        return times
+    raise AssertionError(key.kind)
+
+
+def validate(data: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
+    """Check a parsed scenario against :data:`SCHEMA`; return it with defaults filled in."""
+    out: dict[str, dict[str, Any]] = {}
+    for section, body in data.items():
+        if section in TOP_LEVEL:
+            if not isinstance(body, str):
+                raise ScenarioError(f"{origin}: '{section}' must be a string")
+            continue
+        if section not in SCHEMA:
+            hint = suggest(section, list(SCHEMA) + list(TOP_LEVEL))
+            raise ScenarioError(f"{origin}: unknown section [{section}]{hint}")
+        if not isinstance(body, Mapping):
+            raise ScenarioError(f"{origin}: [{section}] must be a table of keys")
+        for key in body:
+            if key not in SCHEMA[section]:
+                options = list(SCHEMA[section])
+                hint = suggest(key, options)
+                raise ScenarioError(
+                    f"{origin}: unknown key '{section}.{key}'{hint} (valid: {', '.join(options)})"
+                )
+    for section, keys in SCHEMA.items():
+        body = data.get(section, {})
+        out[section] = {}
+        for name, key in keys.items():
+            where = f"{origin} [{section}] {name}"
+            if name in body:
+                out[section][name] = _check_value(key, body[name], where)
+            elif key.required:
+                raise ScenarioError(f"{origin}: missing required key '{section}.{name}'")
+            else:
+                out[section][name] = key.default
+    for name in TOP_LEVEL:
+        if name in data:
+            out.setdefault("meta", {})[name] = data[name]
+    return out
