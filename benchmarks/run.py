@@ -248,7 +248,7 @@ def section_startup(args: argparse.Namespace) -> list[Row]:
 
 
 def section_1d(args: argparse.Namespace) -> list[Row]:
-    from grainflow.models import discrete, discrete_conservative
+    from grainflow.reference import discrete, discrete_conservative
     from grainflow.simulation import simulate
 
     rows: list[Row] = []
@@ -316,7 +316,7 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 #: ``strong``  and the step keeps the scheme's strong stability: each forward Euler part of an
 #:             SSP stage is within the model's ``stable_step`` at the state that part starts
 #:             from (continuum models); the step is within the exact transport rate of the
-#:             current state, ``models.discrete.transport_rate``, without the cap at one
+#:             current state, ``discrete_bounds.paper_transport_rate``, without the cap at one
 #:             critical neighbour that ``stable_step`` adds (discrete models): each update a
 #:             convex combination;
 #: ``bound``   and the step is within the model's own ``stable_step`` (``cfl = 1``).
@@ -373,7 +373,7 @@ class FixedRun:
     def strongly_stable(self, u: np.ndarray, v: np.ndarray, dt: float) -> bool:
         """Whether a step of ``dt`` from ``(u, v)`` keeps the scheme's strong stability."""
         from grainflow.kernels.stages import ssp_stage
-        from grainflow.models.discrete import transport_rate
+        from grainflow.models.discrete_bounds import paper_transport_rate
 
         model, adv = self.model, self.advance
         if adv.discrete:  # v* >= 0, (4.4), and the transport a convex combination
@@ -382,7 +382,7 @@ class FixedRun:
                 return False
             if model.conservative:  # total outflow <= v*: the shares sum to 1, drops <= alpha*dx
                 return p.beta <= 0.0 or dt <= dx / (p.beta * p.alpha)
-            rate = transport_rate(model, u, v, dt)
+            rate = paper_transport_rate(model, u, v, dt)
             return rate <= 0.0 or dt <= dx * dx / (p.beta * rate)
         su, sv = np.empty_like(u), np.empty_like(v)
         cu, cv = u, v

@@ -17,9 +17,10 @@ from grainflow.examples import example_path
 from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
 from grainflow.kernels import checks
 from grainflow.models.base import Params
-from grainflow.models.discrete import PaperDiscrete, reference_shares_2d
+from grainflow.models.discrete import PaperDiscrete
 from grainflow.models.discrete_conservative import ConservativeDiscrete
 from grainflow.plotting2d import section_heights
+from grainflow.reference.discrete import reference_shares_2d
 from grainflow.scenarios import Scenario
 from grainflow.simulation import simulate
 from test_2d_kernels import random_grid, random_state

@@ -15,8 +15,10 @@ from grainflow.diagnostics import property_report
 from grainflow.examples import example_path
 from grainflow.grids import Grid2D
 from grainflow.kernels.gradient2d import DIRECTIONS
-from grainflow.models import hk, modified, plane_reference
+from grainflow.models import hk, modified
 from grainflow.models.base import Params
+from grainflow.models.continuum import GRADIENTS
+from grainflow.reference import plane as plane_reference
 from grainflow.scenarios import Scenario
 from grainflow.scenarios.tableedge import MIN_FRACTION
 from grainflow.simulation import simulate
@@ -45,7 +47,7 @@ def random_edges(rng: np.random.Generator, grid: Grid2D) -> Grid2D:
      (modified.ModifiedModel, plane_reference.reference_modified_tendency_2d)],
 )
 def test_compiled_2d_tendency_matches_numpy_reference(cls, reference, gradient, rng) -> None:
-    code = hk.GRADIENTS[gradient]
+    code = GRADIENTS[gradient]
     for trial in range(8):
         grid = random_grid(rng)
         if trial % 2:

@@ -10,10 +10,11 @@ from hypothesis import strategies as st
 from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
 from grainflow.kernels import checks, stencil_codegen
 from grainflow.kernels.stencil import DIRECTIONS, open_directions, stencil
-from grainflow.models import discrete, discrete_conservative
 from grainflow.models.base import Params
-from grainflow.models.discrete import PaperDiscrete, neighbours
+from grainflow.models.discrete import PaperDiscrete
 from grainflow.models.discrete_conservative import ConservativeDiscrete
+from grainflow.reference import discrete, discrete_conservative
+from grainflow.reference.discrete import neighbours
 
 
 def _relax(values: np.ndarray, kinds: np.ndarray) -> np.ndarray:
@@ -133,7 +134,7 @@ def test_compiled_frame_diagnostics_match_numpy(rng: np.random.Generator) -> Non
 def _relax_stencil(values: np.ndarray, kinds: np.ndarray, count: int) -> np.ndarray:
     """Smallest field <= values that rises at most ``h_d`` along every open direction of the
     stencil (walls excepted), 0 on sinks: an admissible relief in units of ``alpha*dx``."""
-    from grainflow.models.discrete import reference_open, shifted
+    from grainflow.reference.discrete import reference_open, shifted
 
     sten = stencil(count)
     opn = reference_open(kinds, count)
@@ -165,7 +166,7 @@ def stencil_state(rng: np.random.Generator, grid: Grid2D, alpha: float, count: i
 
 
 def test_open_directions_match_numpy(rng) -> None:
-    from grainflow.models.discrete import reference_open
+    from grainflow.reference.discrete import reference_open
 
     for count in DIRECTIONS:
         grid = random_grid(rng)

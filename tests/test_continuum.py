@@ -19,15 +19,17 @@ from conftest import make_scenario
 from grainflow.cli import load_scenario
 from grainflow.grids import Grid1D
 from grainflow.models import MODELS, Params
-from grainflow.models import bcre as bcre_mod
-from grainflow.models import hk as hk_mod
-from grainflow.models import modified as modified_mod
+from grainflow.reference.continuum import (
+    reference_bcre_tendency,
+    reference_hk_tendency,
+    reference_modified_tendency,
+)
 from grainflow.simulation import simulate
 
 REFERENCES = {
-    "bcre": bcre_mod.reference_tendency,
-    "hk": hk_mod.reference_tendency,
-    "modified": modified_mod.reference_tendency,
+    "bcre": reference_bcre_tendency,
+    "hk": reference_hk_tendency,
+    "modified": reference_modified_tendency,
 }
 CONTINUUM = tuple(REFERENCES)
 

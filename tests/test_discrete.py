@@ -14,10 +14,12 @@ from grainflow.errors import SimulationError
 from grainflow.grids import Grid1D
 from grainflow.models import discrete, discrete_conservative
 from grainflow.models.base import Params
+from grainflow.reference import discrete as ref_discrete
+from grainflow.reference import discrete_conservative as ref_conservative
 
 VARIANTS = [
-    (discrete.PaperDiscrete, discrete.reference_step),
-    (discrete_conservative.ConservativeDiscrete, discrete_conservative.reference_step),
+    (discrete.PaperDiscrete, ref_discrete.reference_step),
+    (discrete_conservative.ConservativeDiscrete, ref_conservative.reference_step),
 ]
 
 
@@ -76,7 +78,7 @@ def test_limiter_matches_reference_and_keeps_the_bound(rng) -> None:
         dt = model.stable_step(u, v)
         u_out, v_out = np.empty_like(u), np.empty_like(v)
         out = model.step(u, v, f, dt, u_out, v_out, bound)
-        u_ref, v_ref, out_ref = discrete_conservative.reference_step(u, v, f, dt, grid.dx,
+        u_ref, v_ref, out_ref = ref_conservative.reference_step(u, v, f, dt, grid.dx,
                                                                      params, bound)
         free = np.empty_like(v)
         model.step(u, v, f, dt, np.empty_like(u), free)

@@ -14,9 +14,10 @@ import pytest
 from grainflow.grids import ACTIVE, WALL, Grid1D
 from grainflow.kernels import checks, rates
 from grainflow.models.base import TIE_RTOL, Params
-from grainflow.models.discrete import (
-    PaperDiscrete,
-    discrete_stable_step,
+from grainflow.models.discrete import PaperDiscrete
+from grainflow.models.discrete_bounds import discrete_stable_step
+from grainflow.models.discrete_conservative import ConservativeDiscrete
+from grainflow.reference.discrete import (
     neighbours,
     reference_deposit,
     reference_deposit_2d,
@@ -24,7 +25,6 @@ from grainflow.models.discrete import (
     reference_shares,
     reference_shares_2d,
 )
-from grainflow.models.discrete_conservative import ConservativeDiscrete
 from test_2d_kernels import random_grid
 from test_2d_kernels import random_state as random_state_2d
 from test_discrete import random_state

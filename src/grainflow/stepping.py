@@ -13,8 +13,8 @@ The steps themselves are made by the compiled loop of the model's family
 (:mod:`grainflow.kernels.loop`), the only place the loop is written; :func:`evolve` hands it
 stretches of steps and, between them, emits the saved frames, reports progress and asks
 ``should_stop`` (where checkpoints are written). Continuum models are advanced by an explicit
-strong-stability-preserving Runge-Kutta scheme, given as data in :data:`SCHEMES` (Shu-Osher
-form).
+strong-stability-preserving Runge-Kutta scheme, given as data in
+:data:`grainflow.models.continuum.SCHEMES` (Shu-Osher form).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from grainflow.kernels import checks, loop, stencil_codegen
+from grainflow.models.continuum import SCHEMES
 from grainflow.scenarios import Source
 
 __all__ = [
@@ -37,14 +38,6 @@ __all__ = [
 
 #: Most steps the compiled loop makes before it hands back (progress, Ctrl-C, checkpoints).
 BURST = 2048
-
-#: Explicit SSP Runge-Kutta schemes in Shu-Osher form: stage k is
-#: ``y_k = a * y_0 + b * (y_{k-1} + dt * L(y_{k-1}))`` for each ``(a, b)``.
-SCHEMES: dict[str, tuple[tuple[float, float], ...]] = {
-    "euler": ((0.0, 1.0),),
-    "ssprk2": ((0.0, 1.0), (0.5, 0.5)),
-    "ssprk3": ((0.0, 1.0), (0.75, 0.25), (1.0 / 3.0, 2.0 / 3.0)),
-}
 
 _ENFORCE_BITS = {
     "nonnegative": checks.ENFORCE_NONNEG,

@@ -1,30 +1,19 @@
-"""The model registry: every model grainflow can run, by the name a scenario uses.
+"""The models, one file each, and their registry (:data:`MODELS`, in
+:mod:`grainflow.models.registry`).
 
-The registry is an explicit dictionary; adding a model means adding one file and one line here.
+- :mod:`~grainflow.models.base`: the contracts (:class:`DiscreteModel`,
+  :class:`ContinuumModel`) and the shared :class:`Params`;
+- :mod:`~grainflow.models.discrete`, :mod:`~grainflow.models.discrete_conservative`: the
+  discrete models, with their shared step bound in :mod:`~grainflow.models.discrete_bounds`;
+- :mod:`~grainflow.models.hk`, :mod:`~grainflow.models.modified`, :mod:`~grainflow.models.bcre`:
+  the continuum models, on the shared body of :mod:`~grainflow.models.continuum`.
+
+Their NumPy specifications live in :mod:`grainflow.reference`.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 from grainflow.models.base import ContinuumModel, DiscreteModel, Params
-from grainflow.models.bcre import BCRE
-from grainflow.models.discrete import PaperDiscrete
-from grainflow.models.discrete_conservative import ConservativeDiscrete
-from grainflow.models.hk import HadelerKuttler
-from grainflow.models.modified import ModifiedModel
+from grainflow.models.registry import MODELS
 
-__all__ = ["MODELS", "ContinuumModel", "DiscreteModel", "Params", "get_model"]
-
-MODELS: dict[str, Any] = {
-    PaperDiscrete.name: PaperDiscrete,
-    ConservativeDiscrete.name: ConservativeDiscrete,
-    BCRE.name: BCRE,
-    HadelerKuttler.name: HadelerKuttler,
-    ModifiedModel.name: ModifiedModel,
-}
-
-
-def get_model(name: str) -> Any:
-    """The model class registered under ``name`` (raises ``KeyError``)."""
-    return MODELS[name]
+__all__ = ["MODELS", "ContinuumModel", "DiscreteModel", "Params"]

@@ -4,7 +4,9 @@ A *discrete* model gives its step: ``step(u, v, f, dt, u_out, v_out, bound) -> o
 A *continuum* model gives its tendency: ``tendency(u, v, f, du, dv) -> outflow rate``. Both give
 ``stable_step(u, v)``, the largest step for which their guarantees hold, and ``loop_family()``,
 their place in the one compiled loop that calls them (:mod:`grainflow.kernels.loop`, driven by
-:mod:`grainflow.stepping`).
+:mod:`grainflow.stepping`). The continuum models share one body
+(:class:`grainflow.models.continuum.ContinuumBase`); the registry is
+:data:`grainflow.models.registry.MODELS`.
 """
 
 from __future__ import annotations
@@ -15,18 +17,25 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from grainflow.errors import ScenarioError
+from grainflow.kernels import gradient2d
 
 __all__ = [
+    "GRADIENTS",
     "GUARANTEES",
     "TIE_RTOL",
     "ContinuumModel",
     "DiscreteModel",
     "Params",
+    "check_gradient",
 ]
 
 #: Height differences below ``TIE_RTOL * alpha * dx`` count as ties (flat). Used everywhere
 #: the discrete models compare heights, so that ties do not flip with round-off.
 TIE_RTOL = 1e-9
+
+#: How the 2-D exchange takes ``G`` (:mod:`grainflow.kernels.gradient2d`), by option name.
+GRADIENTS = {"norm": gradient2d.NORM, "axis": gradient2d.AXIS}
+
 
 #: The properties of Section 5 a model may guarantee; the stepper enforces the declared ones.
 GUARANTEES = frozenset({"max_height", "slope", "nonnegative", "monotone_u"})
@@ -79,13 +88,24 @@ class Params:
             if not ok:
                 rel = ">" if strict else ">="
                 raise ScenarioError(f"[model] {name} must be a number {rel} {lower:g}, got {value}")
-        from grainflow.models.hk import check_gradient
-
         check_gradient(self.gradient)
         if isinstance(self.directions, bool) or self.directions not in (4, 8, 16):
             raise ScenarioError(
                 f"[model] directions must be 4, 8 or 16, got {self.directions!r}"
             )
+
+
+def check_gradient(gradient: str) -> None:
+    """A one-line :class:`ScenarioError` unless ``gradient`` names a way to take ``G``."""
+    if gradient == "max":
+        raise ScenarioError(
+            "[model] gradient = 'max' is now 'axis' (the steepest slope along the axes, the "
+            "continuum counterpart of (8.4)); the maximum over all directions is part of 'norm'"
+        )
+    if gradient not in GRADIENTS:
+        raise ScenarioError(
+            f"[model] gradient must be one of {', '.join(GRADIENTS)}, got {gradient!r}"
+        )
 
 
 @runtime_checkable

@@ -22,53 +22,24 @@ over the left edge (the outflow). Conservative: ``ledger_error`` is at round-off
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
-import numpy as np
-
-from grainflow.grids import Grid1D
 from grainflow.kernels.continuum1d import BCRE as BCRE_CODE
-from grainflow.models.base import Params
-from grainflow.models.hk import Line, reference_exchange, require_1d
+from grainflow.models.continuum import ContinuumBase
 
-__all__ = ["BCRE", "reference_tendency"]
+__all__ = ["BCRE"]
 
 
-class BCRE:
-    """BCRE model (1.1)-(1.2), upwind, SSPRK2 (see the module Notes)."""
+class BCRE(ContinuumBase):
+    """BCRE model (1.1)-(1.2), upwind, SSPRK2 (see the module Notes); 1-D tables only.
+
+    Its tendency is (1.2), (1.1) (:func:`grainflow.kernels.continuum1d.bcre_tendency`), with the
+    grain speed ``s`` as its transport coefficient.
+    """
 
     name: ClassVar[str] = "bcre"
-    kind: ClassVar[str] = "continuum"
     summary: ClassVar[str] = "BCRE PDE (1.1)-(1.2): grains roll left at speed s, upwind, SSPRK2"
     guarantees: ClassVar[frozenset[str]] = frozenset({"slope", "nonnegative", "monotone_u"})
     conservative: ClassVar[bool] = True
-    scheme: ClassVar[str] = "ssprk2"
-
-    def __init__(self, params: Params, grid: Grid1D) -> None:
-        self.params = params
-        self.grid = require_1d(grid, self.name)
-        self.kernels = Line(self.grid, BCRE_CODE, params.s)
-
-    def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
-        """Largest forward Euler step keeping ``v >= 0`` and ``|u_x| <= alpha``."""
-        return self.kernels.stable_step(self.params, u, v)
-
-    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
-        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
-        return self.kernels.family(self.params, self.scheme)
-
-    def tendency(
-        self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
-    ) -> float:
-        """Fill ``du``, ``dv`` with (1.2), (1.1); return the outflow rate over the left edge."""
-        return self.kernels.tendency(self.params, u, v, f, du, dv)
-
-
-def reference_tendency(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, p: Params
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """(1.1)-(1.2) semi-discretised in NumPy; returns ``(du, dv, outflow_rate)``."""
-    du = reference_exchange(u, v, dx, p)
-    dv = np.zeros_like(v)
-    dv[1:-1] = p.s * (v[2:] - v[1:-1]) / dx - du[1:-1] + f[1:-1]
-    return du, dv, float(p.s * v[1])
+    code: ClassVar[int] = BCRE_CODE
+    coef: ClassVar[str] = "s"

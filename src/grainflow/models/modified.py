@@ -45,72 +45,28 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-import numpy as np
-
-from grainflow.grids import Grid
 from grainflow.kernels import continuum2d
 from grainflow.kernels.continuum1d import MODIFIED
-from grainflow.models.base import GUARANTEES, TIE_RTOL, Params
-from grainflow.models.hk import Line, Plane, reference_exchange, require_1d
+from grainflow.models.base import GUARANTEES
+from grainflow.models.continuum import ContinuumBase
 
-__all__ = ["ModifiedModel", "reference_tendency"]
+__all__ = ["ModifiedModel"]
 
 
-class ModifiedModel:
+class ModifiedModel(ContinuumBase):
     """Modified model (2.4)-(2.5), upwind advection, SSPRK2 (see the module Notes).
 
-    On a 2-D table: (8.5)-(8.6) with ``gamma*(alpha - G)*v`` as the exchange (``G`` of
+    Its tendency is (2.5), (2.4) (:func:`grainflow.kernels.continuum1d.modified_tendency`). On
+    a 2-D table: (8.5)-(8.6) with ``gamma*(alpha - G)*v`` as the exchange (``G`` of
     :mod:`grainflow.kernels.gradient2d`), ``beta*grad u . grad v`` upwinded over the four faces
     and a node no neighbour is higher than (an apex, a ridge) drained down every falling
     direction (:func:`grainflow.kernels.continuum2d.modified_tendency`).
     """
 
     name: ClassVar[str] = "modified"
-    kind: ClassVar[str] = "continuum"
     summary: ClassVar[str] = "HK without beta*v*u_xx (2.4)-(2.5), upwind advection, SSPRK2"
     guarantees: ClassVar[frozenset[str]] = GUARANTEES
     conservative: ClassVar[bool] = False
-    scheme: ClassVar[str] = "ssprk2"
-
-    def __init__(self, params: Params, grid: Grid, gradient: str | None = None) -> None:
-        self.params, self.grid = params, grid
-        self.kernels: Line | Plane = (
-            Plane(grid, gradient or params.gradient, continuum2d.modified_tendency, False)
-            if grid.ndim == 2 else Line(require_1d(grid, self.name), MODIFIED, params.beta)
-        )
-
-    def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
-        """Largest forward Euler step keeping ``v >= 0``, ``|u_x| <= alpha``, max(u+v)."""
-        return self.kernels.stable_step(self.params, u, v)
-
-    def loop_family(self) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
-        """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
-        return self.kernels.family(self.params, self.scheme)
-
-    def tendency(
-        self, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray, dv: np.ndarray
-    ) -> float:
-        """Fill ``du``, ``dv`` with (2.5), (2.4); return the edge flux rate."""
-        return self.kernels.tendency(self.params, u, v, f, du, dv)
-
-
-def reference_tendency(
-    u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float, p: Params
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """(2.4)-(2.5) semi-discretised in NumPy; returns ``(du, dv, outflow_rate)``.
-
-    Upwind advection from the neighbours higher by more than ``TIE_RTOL*alpha*dx``; a node that
-    neither is higher than loses ``beta*(sum of drops)/dx^2*v``.
-    """
-    du = reference_exchange(u, v, dx, p)
-    eps = TIE_RTOL * p.alpha * dx
-    rise_l = u[:-2] - u[1:-1]
-    rise_r = u[2:] - u[1:-1]
-    fed = (rise_l > eps) | (rise_r > eps)
-    adv = (np.where(rise_l > eps, rise_l * (v[:-2] - v[1:-1]), 0.0)
-           + np.where(rise_r > eps, rise_r * (v[2:] - v[1:-1]), 0.0))
-    drain = (np.maximum(-rise_l, 0.0) + np.maximum(-rise_r, 0.0)) * v[1:-1]
-    dv = np.zeros_like(v)
-    dv[1:-1] = p.beta / dx**2 * np.where(fed, adv, -drain) - du[1:-1] + f[1:-1]
-    out = max(u[1] - u[0], 0.0) * v[1] + max(u[-2] - u[-1], 0.0) * v[-2]
-    return du, dv, float(p.beta * out / dx)
+    code: ClassVar[int] = MODIFIED
+    kernel_2d: ClassVar[Any] = continuum2d.modified_tendency
+    downhill: ClassVar[bool] = False

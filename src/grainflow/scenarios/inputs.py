@@ -16,8 +16,8 @@ import numpy as np
 
 from grainflow import readers
 from grainflow.grids import Grid, Grid2D
-from grainflow.scenarios import expressions
 from grainflow.scenarios.admissible import check_finite_pour, check_nonnegative
+from grainflow.scenarios.expressions import evaluate, names_in
 
 __all__ = ["Source", "evaluate_field", "load_field", "looks_like_path", "read_mask"]
 
@@ -31,7 +31,7 @@ class Source:
         self._text: str | None = None
         self._fixed: np.ndarray | None = None
         if isinstance(spec, str) and not looks_like_path(spec):
-            depends = expressions.names_in(spec, (*grid.dims, "t", "L"), where)
+            depends = names_in(spec, (*grid.dims, "t", "L"), where)
             if "t" in depends:
                 self._text = spec
                 self.at(0.0)  # validate at t = 0
@@ -74,7 +74,7 @@ def evaluate_field(text: str, grid: Grid, where: str, extra: Mapping[str, float]
     env: dict[str, Any] = dict(grid.mesh() if isinstance(grid, Grid2D) else grid.coords())
     env.update(extra)
     env.setdefault("L", grid.length)
-    return expressions.evaluate(text, env, where, shape=grid.shape)
+    return evaluate(text, env, where, shape=grid.shape)
 
 
 def load_field(spec: Any, grid: Grid, base_dir: Path, where: str) -> np.ndarray:
@@ -96,7 +96,7 @@ def read_mask(spec: Any, grid: Grid2D, base_dir: Path, where: str) -> np.ndarray
     if not text.lower().endswith((".npy", ".png")):
         env: dict[str, Any] = dict(grid.mesh())
         env["L"] = grid.length
-        return expressions.evaluate(text, env, where, shape=grid.shape) != 0.0
+        return evaluate(text, env, where, shape=grid.shape) != 0.0
     path = Path(text)
     if not path.is_absolute():
         path = base_dir / path

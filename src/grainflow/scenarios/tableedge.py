@@ -17,7 +17,7 @@ import numpy as np
 from grainflow.errors import ScenarioError
 from grainflow.grids import ACTIVE, SINK, Grid2D
 from grainflow.kernels.gradient2d import DIRECTIONS
-from grainflow.scenarios import expressions
+from grainflow.scenarios.expressions import evaluate
 
 __all__ = ["BISECTIONS", "MIN_FRACTION", "edge_fractions"]
 
@@ -64,4 +64,4 @@ def edge_fractions(text: str, grid: Grid2D, variables: dict[str, Any]) -> np.nda
 def _holds(text: str, x: np.ndarray, y: np.ndarray, variables: dict[str, Any]) -> np.ndarray:
     env = dict(variables)
     env.update(x=x, y=y)
-    return expressions.evaluate(text, env, "[grid] table", shape=x.shape)
+    return evaluate(text, env, "[grid] table", shape=x.shape)
