@@ -174,7 +174,7 @@ def has_2d() -> bool:
     """Whether the 2-D discrete models run (a 2-D scenario builds and a model accepts it)."""
     try:
         from grainflow.kernels import checks, discrete2d  # noqa: F401
-        from grainflow.simulation import prepare
+        from grainflow.run.simulation import prepare
 
         prepare(pile_2d(8, "discrete"))
         return hasattr(checks, "check_2d")
@@ -186,8 +186,8 @@ class KernelCase:
     """One model's step plus the stepper's check, repeated from a fixed state."""
 
     def __init__(self, scenario: Any) -> None:
-        from grainflow.simulation import prepare
-        from grainflow.stepping import step_check
+        from grainflow.run.simulation import prepare
+        from grainflow.run.stepping import step_check
 
         self.model, state, control = prepare(scenario)
         self.grid = scenario.grid
@@ -249,7 +249,7 @@ def section_startup(args: argparse.Namespace) -> list[Row]:
 
 def section_1d(args: argparse.Namespace) -> list[Row]:
     from grainflow.reference import discrete, discrete_conservative
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     rows: list[Row] = []
     n = 1024
@@ -328,11 +328,11 @@ class ModelStep:
     (the step the compiled loop makes, bit for bit: ``tests/test_registry.py``)."""
 
     def __init__(self, model: Any, shape: tuple[int, ...]) -> None:
-        from grainflow import stepping
+        from grainflow.models.continuum import SCHEMES
 
         self.model = model
         self.discrete = model.kind == "discrete"
-        self.stages = stepping.SCHEMES[getattr(model, "scheme", "euler")]
+        self.stages = SCHEMES[getattr(model, "scheme", "euler")]
         self.bound = math.inf
         self.du, self.dv = np.zeros(shape), np.zeros(shape)
 
@@ -356,8 +356,8 @@ class FixedRun:
     """Fixed steps of one scenario, made as the stepper makes them (:class:`ModelStep`)."""
 
     def __init__(self, scenario: Any) -> None:
-        from grainflow import stepping
-        from grainflow.simulation import prepare
+        from grainflow.run import stepping
+        from grainflow.run.simulation import prepare
 
         self.model, state, _ = prepare(scenario)
         self.scenario, self.grid = scenario, scenario.grid
@@ -456,7 +456,7 @@ def largest_fixed_step(run: FixedRun, t_final: float, steps: int, reading: str,
 
 
 def section_steps(args: argparse.Namespace) -> list[Row]:
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     rows: list[Row] = []
     cases: list[tuple[str, str, Callable[[int, str], Any], int]] = [
@@ -553,8 +553,8 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
     counts = {k: calibrate(partial(r, 1)) for k, r in variants.items()}
     # the whole stepper (step proposal, checks, static test; saved frames not recorded), timed
     # by its own clock, interleaved with the rest
-    from grainflow.simulation import prepare
-    from grainflow.stepping import evolve
+    from grainflow.run.simulation import prepare
+    from grainflow.run.stepping import evolve
 
     t_max = max(threads)
     runs: dict[str, Any] = {}
@@ -598,7 +598,7 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
 def worker_memory(n: int, model: str) -> list[Row]:
     """A real ``simulate`` of a few steps with two saved frames: the process's peak memory."""
     import grainflow.io  # noqa: F401  (import everything a run imports before the baseline)
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     base = rss_mb()
     sc = pile_2d(n, model, max_steps=3, t_end=1e3)
@@ -715,8 +715,8 @@ def python_loop_run(scenario: Any) -> tuple[int, float]:
     """
     import dataclasses
 
-    from grainflow import stepping
-    from grainflow.simulation import prepare
+    from grainflow.run import stepping
+    from grainflow.run.simulation import prepare
 
     model, state, control = prepare(scenario)
     control = dataclasses.replace(control, burst=1)
@@ -732,7 +732,7 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
     import pypde_hk
 
     from grainflow.models import MODELS
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     if "hk" not in MODELS:
         return [row("hk", "skipped", "-", note="MODELS['hk'] is not registered")]

@@ -74,8 +74,8 @@ def key(example: str, overrides: dict[str, Any]) -> str:
 def run_case(example: str, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
     """The recorded arrays of one case: the frames, the ledger, the step counts."""
     from grainflow.examples import example_path
+    from grainflow.run.simulation import simulate
     from grainflow.scenarios import Scenario
-    from grainflow.simulation import simulate
 
     sc = Scenario.from_toml(example_path(example)).with_overrides(overrides)
     ds = simulate(sc)

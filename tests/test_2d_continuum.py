@@ -19,10 +19,10 @@ from grainflow.models import hk, modified
 from grainflow.models.base import Params
 from grainflow.models.continuum import GRADIENTS
 from grainflow.reference import plane as plane_reference
+from grainflow.run.simulation import simulate
+from grainflow.run.stepping import Control, RunState, evolve
 from grainflow.scenarios import Scenario
 from grainflow.scenarios.tableedge import MIN_FRACTION
-from grainflow.simulation import simulate
-from grainflow.stepping import Control, RunState, evolve
 from test_2d_kernels import random_grid, random_state
 
 

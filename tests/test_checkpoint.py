@@ -17,11 +17,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import make_scenario
-from grainflow import checkpoint
 from grainflow.errors import ScenarioError, SimulationError
 from grainflow.io import ZarrWriter, open_result
-from grainflow.simulation import checkpoint_path, simulate
-from grainflow.stepping import RunState
+from grainflow.run import checkpoint
+from grainflow.run.simulation import checkpoint_path, simulate
+from grainflow.run.stepping import RunState
 
 VARIABLES = ("u", "v", "mass", "max_height", "max_slope", "inflow", "outflow", "ledger_error",
              "steps")
@@ -70,8 +70,8 @@ def test_stopping_at_any_step_and_continuing_from_the_checkpoint_changes_nothing
 ) -> None:
     import tempfile
 
-    from grainflow.simulation import prepare
-    from grainflow.stepping import evolve
+    from grainflow.run.simulation import prepare
+    from grainflow.run.stepping import evolve
 
     sc = _poured()
     source, grid = sc.source(), sc.grid  # type: ignore[attr-defined]

@@ -24,7 +24,7 @@ from grainflow.reference.continuum import (
     reference_hk_tendency,
     reference_modified_tendency,
 )
-from grainflow.simulation import simulate
+from grainflow.run.simulation import simulate
 
 REFERENCES = {
     "bcre": reference_bcre_tendency,

@@ -201,8 +201,8 @@ def test_paper_variant_reports_its_mass_defect() -> None:
 
 
 def test_a_failing_run_keeps_its_frames(monkeypatch) -> None:
-    from grainflow import stepping
     from grainflow.kernels import checks, loop
+    from grainflow.run import stepping
 
     sc = make_scenario(model={"name": "discrete-conservative"},
                        run={"t_end": 1.0, "save_every": 0.1})

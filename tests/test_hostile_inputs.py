@@ -30,11 +30,12 @@ import pytest
 import xarray as xr
 from click.testing import CliRunner, Result
 
-from grainflow import checkpoint, cluster, limits, locks
+from grainflow import cluster, limits, locks
 from grainflow.cli import main
 from grainflow.io import open_result
+from grainflow.run import checkpoint
+from grainflow.run.simulation import checkpoint_path, simulate
 from grainflow.scenarios import Scenario
-from grainflow.simulation import checkpoint_path, simulate
 
 PILE = """
 [model]
@@ -626,7 +627,7 @@ def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path: Path) -> None:
 
 def test_a_killed_run_leaves_the_older_store_until_its_first_frame(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from grainflow import stepping
+    from grainflow.run import stepping
 
     monkeypatch.setattr(stepping, "BURST", 8)  # progress, and so the signal, within 8 steps
     scenario_file = write(tmp_path, "poured.toml", POURED)
@@ -670,18 +671,18 @@ def _sweep(tmp: Path, vary: str, base: str = PILE) -> Path:
 
 def test_a_member_that_fails_in_any_way_is_a_row(tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    import grainflow.simulation
+    import grainflow.run.simulation
 
     deep = "- " * 999 + "x"
     path = _sweep(tmp_path, f'"initial.v" = ["0", "{deep}", "0.01*(x > 0.3)*(x < 0.7)", "0*x"]')
-    real = grainflow.simulation.simulate
+    real = grainflow.run.simulation.simulate
 
     def bug(scenario: Scenario, *args: object, **kwargs: object) -> object:
         if scenario.data["initial"]["v"] == "0*x":
             raise RecursionError("maximum recursion depth exceeded")
         return real(scenario, *args, **kwargs)
 
-    monkeypatch.setattr(grainflow.simulation, "simulate", bug)
+    monkeypatch.setattr(grainflow.run.simulation, "simulate", bug)
     out = tmp_path / "out"
     result = invoke(["sweep", str(path), "--out", str(out), "--scheduler", "inline", "-q"])
     assert result.exit_code == 1

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from conftest import make_scenario
-from grainflow import stepping
 from grainflow.kernels import loop
+from grainflow.run import stepping
+from grainflow.run.simulation import prepare
 from grainflow.scenarios import Scenario
-from grainflow.simulation import prepare
 
 
 def test_the_loops_sum_is_numpys_bit_for_bit(rng) -> None:

@@ -19,8 +19,8 @@ from grainflow.plotting import (
     pick_times,
     plot_paper_figure,
 )
+from grainflow.run.simulation import simulate
 from grainflow.scenarios import Scenario
-from grainflow.simulation import simulate
 
 MODELS = ("discrete", "discrete-conservative")
 

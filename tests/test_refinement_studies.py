@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from grainflow.cli import load_scenario
-from grainflow.simulation import simulate
+from grainflow.run.simulation import simulate
 from grainflow.studies import convergence
 
 

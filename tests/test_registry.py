@@ -46,7 +46,7 @@ def test_model_contract(name: str, rng: np.random.Generator) -> None:
 
 def _python_step(model, u, v, f, dt):  # type: ignore[no-untyped-def]
     """One step made from the model's own methods: its step, or the stages of its scheme."""
-    from grainflow.stepping import SCHEMES
+    from grainflow.models.continuum import SCHEMES
 
     u_new, v_new = np.empty_like(u), np.empty_like(v)
     if model.kind == "discrete":

@@ -18,8 +18,8 @@ from grainflow.cli import main
 from grainflow.errors import ScenarioError
 from grainflow.examples import example_path
 from grainflow.grids import Grid1D
+from grainflow.run.simulation import simulate
 from grainflow.scenarios import Scenario
-from grainflow.simulation import simulate
 
 # A cavity at x = 0.5 with critical walls and a smooth rolling layer on both walls.
 CAVITY = {

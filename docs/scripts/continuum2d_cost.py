@@ -14,8 +14,8 @@ import numpy as np
 def main() -> None:
     from grainflow import threads
     from grainflow.models import MODELS
+    from grainflow.run.simulation import simulate
     from grainflow.scenarios import Scenario
-    from grainflow.simulation import simulate
 
     disk = "((x - 0.5)**2 + (y - 0.5)**2 < 0.48**2)"
     for model in ("hk", "modified"):

@@ -34,8 +34,8 @@ def run(model: str, n: int, t_end: float, cfl: float | None, mask: bool = False)
     import tempfile
     from pathlib import Path
 
+    from grainflow.run.simulation import simulate
     from grainflow.scenarios import Scenario
-    from grainflow.simulation import simulate
 
     table = f"(x - 0.5)**2 + (y - 0.5)**2 < {RADIUS}**2"
     if mask:

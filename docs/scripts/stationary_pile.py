@@ -21,7 +21,7 @@ import numpy as np
 
 def main() -> None:
     from grainflow.cli import load_scenario
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("model")

@@ -23,7 +23,7 @@ _EXPORTS = {
     "Scenario": "grainflow.scenarios",
     "ScenarioError": "grainflow.errors",
     "SimulationError": "grainflow.errors",
-    "simulate": "grainflow.simulation",
+    "simulate": "grainflow.run.simulation",
     "MODELS": "grainflow.models",
 }
 __all__ = [*_EXPORTS, "__version__"]

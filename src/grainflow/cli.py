@@ -72,7 +72,7 @@ overwrite_option = click.option(
 def _refuse_existing(paths: list[Path], overwrite: bool, resume: bool = False) -> None:
     """Refuse, before anything runs, results that exist and may not be replaced."""
     from grainflow.errors import ScenarioError
-    from grainflow.outputs import refuse_existing
+    from grainflow.run.outputs import refuse_existing
 
     try:
         for path in paths:
@@ -223,7 +223,7 @@ def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
 
     from grainflow import threads
     from grainflow.errors import ScenarioError, SimulationError
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     try:
         threads.apply(math.prod(scenario.grid.shape))

@@ -11,7 +11,7 @@ The worker processes of a local cluster are started with SIGINT ignored, so that
 the terminal (sent to the whole process group) reaches this process only: it stops the sweep
 and closes the cluster, the workers print nothing. :func:`interruptible` turns SIGINT and
 SIGTERM into :class:`Interrupted` while a sweep waits for its runs; a run going on in this
-process handles them itself (:func:`grainflow.simulation.simulate`).
+process handles them itself (:func:`grainflow.run.simulation.simulate`).
 """
 
 from __future__ import annotations

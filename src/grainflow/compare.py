@@ -107,8 +107,8 @@ def compare(
     dict
         The datasets by model name, in the order given.
     """
-    from grainflow.outputs import refuse_existing
-    from grainflow.simulation import simulate
+    from grainflow.run.outputs import refuse_existing
+    from grainflow.run.simulation import simulate
 
     if not isinstance(scenario, Scenario):
         scenario = Scenario.from_toml(scenario)

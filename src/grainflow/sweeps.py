@@ -10,12 +10,12 @@ A sweep file names a base scenario and the keys to vary::
     "run.t_end" = 2.0
 
 A top-level ``format = "zarr"`` writes each run's result as a Zarr store, frame by frame with
-checkpoints (see :func:`grainflow.simulation.simulate`), so that a long run of an interrupted
+checkpoints (see :func:`grainflow.run.simulation.simulate`), so that a long run of an interrupted
 sweep continues from its checkpoint instead of starting again; the default is ``"nc"``.
 
 Every combination of the ``[vary]`` values is one run. :func:`run_many` is the machinery
 underneath (the studies use it too): each run is one Dask task that calls
-:func:`grainflow.simulation.simulate` and writes its own result file. With no scheduler the
+:func:`grainflow.run.simulation.simulate` and writes its own result file. With no scheduler the
 tasks go to a :class:`dask.distributed.LocalCluster` of worker processes on this machine; with
 an address (``tcp://host:8786``) to an existing Dask cluster, whose workers must have grainflow
 installed and see the same file system (scenario files, output folder); with ``"inline"`` they
@@ -289,7 +289,7 @@ def run_member(scenario: Scenario, out: str | None = None, keep: bool = False,
 
     from grainflow import threads as threads_mod
     from grainflow.io import is_zarr
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     start = time.perf_counter()
     ds = None
@@ -548,8 +548,8 @@ def run_sweep(
         If SIGINT or SIGTERM stopped the sweep (``err.signal``; ``err.partial`` is the index,
         written with every run that finished).
     """
-    from grainflow import outputs
     from grainflow.cluster import Interrupted, interruptible
+    from grainflow.run import outputs
 
     if not isinstance(sweep, Sweep):
         sweep = Sweep.from_toml(sweep)

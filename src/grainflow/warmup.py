@@ -49,7 +49,7 @@ def _source_kind(scenario: Any) -> str:
 
 def warm(scenario: Any) -> float:
     """Compile (or load) the kernels a run of ``scenario`` needs; return the seconds it took."""
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     start = time.perf_counter()
     ndim = int(scenario.grid.ndim)
@@ -65,7 +65,7 @@ def warm_all(every_stencil: bool = False,
     ``every_stencil``, the 8- and 16-direction stencils); returns the total seconds."""
     from grainflow.errors import ScenarioError
     from grainflow.models import MODELS
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     total = 0.0
     for name, cls in MODELS.items():

@@ -1,6 +1,6 @@
 """Where a run writes: existing results, one writer at a time, what killed runs left, resuming.
 
-The rules every run with an output follows (:func:`grainflow.simulation.simulate`):
+The rules every run with an output follows (:func:`grainflow.run.simulation.simulate`):
 
 * an existing result (a ``.nc`` file, a ``.zarr`` store) is replaced only when asked
   (``overwrite=True``, the command line's ``--overwrite``); otherwise the run is refused in
@@ -20,9 +20,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from grainflow import checkpoint, locks
+from grainflow import locks
 from grainflow.errors import ScenarioError
 from grainflow.io import is_zarr, remove_litter
+from grainflow.run import checkpoint
 from grainflow.scenarios import Scenario
 
 __all__ = [

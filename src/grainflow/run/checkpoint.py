@@ -1,13 +1,13 @@
 """Checkpoints: the full state of a run, written atomically, so that the run can be resumed.
 
-A checkpoint holds every field of :class:`grainflow.stepping.RunState` (the layers, the time,
+A checkpoint holds every field of :class:`grainflow.run.stepping.RunState` (the layers, the time,
 the last accepted step, the cumulative inflow and outflow, the accepted and rejected step
 counts and the index of the next saved time), what the output needs to continue (the number of
 frames written, the mass of the first frame for the ledger, the wall time used so far) and the
 scenario's TOML text, so that a resume can check that it continues the same run.
 
 The stepper is deterministic and a checkpoint is taken between two steps (see the
-``should_stop`` hook of :func:`grainflow.stepping.evolve`), so a run resumed from a checkpoint
+``should_stop`` hook of :class:`grainflow.run.stepping.Stepper`), so a run resumed from a checkpoint
 makes exactly the steps, and saves exactly the frames, of a run that was never interrupted.
 
 The file is a NumPy ``.npz`` archive without pickled objects, written to a temporary file in
@@ -29,7 +29,7 @@ import numpy as np
 
 from grainflow.errors import ScenarioError, one_line
 from grainflow.io import atomic_file
-from grainflow.stepping import RunState
+from grainflow.run.stepping import RunState
 
 __all__ = ["FORMAT", "START_AGAIN", "Checkpoint", "compare_scenarios", "read", "write"]
 
