@@ -19,10 +19,10 @@ from grainflow.kernels import checks
 from grainflow.models.base import Params
 from grainflow.models.discrete import PaperDiscrete
 from grainflow.models.discrete_conservative import ConservativeDiscrete
-from grainflow.plotting2d import section_heights
 from grainflow.reference.discrete import reference_shares_2d
 from grainflow.run.simulation import simulate
 from grainflow.scenarios import Scenario
+from grainflow.viz.maps import section_heights
 from test_2d_kernels import random_grid, random_state
 
 MODELS_2D = (PaperDiscrete, ConservativeDiscrete)

@@ -9,9 +9,9 @@ import pytest
 from click.testing import CliRunner
 
 from grainflow.cli import load_scenario, main
-from grainflow.compare import compare, comparison_rows, parse_models
 from grainflow.errors import ScenarioError
 from grainflow.io import open_result
+from grainflow.many.compare import compare, comparison_rows, parse_models
 
 COARSE = {"grid.n": 40, "run.t_end": 0.2, "run.save_every": 0.05}
 PNG = b"\x89PNG\r\n\x1a\n"

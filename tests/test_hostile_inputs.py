@@ -30,9 +30,10 @@ import pytest
 import xarray as xr
 from click.testing import CliRunner, Result
 
-from grainflow import cluster, limits, locks
+from grainflow import limits, locks
 from grainflow.cli import main
 from grainflow.io import open_result
+from grainflow.many import cluster
 from grainflow.run import checkpoint
 from grainflow.run.simulation import checkpoint_path, simulate
 from grainflow.scenarios import Scenario

@@ -12,15 +12,15 @@ from click.testing import CliRunner
 from grainflow.cli import main
 from grainflow.diagnostics import property_report
 from grainflow.examples import example_path, list_examples
-from grainflow.plotting import (
+from grainflow.run.simulation import simulate
+from grainflow.scenarios import Scenario
+from grainflow.viz.profiles import (
     PAPER_TIMES,
     animate,
     animation_formats,
     pick_times,
     plot_paper_figure,
 )
-from grainflow.run.simulation import simulate
-from grainflow.scenarios import Scenario
 
 MODELS = ("discrete", "discrete-conservative")
 

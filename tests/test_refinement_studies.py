@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from grainflow.cli import load_scenario
+from grainflow.many.studies import convergence
 from grainflow.run.simulation import simulate
-from grainflow.studies import convergence
 
 
 def test_stationary_pile_hk_first_order_to_n_320() -> None:

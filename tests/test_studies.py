@@ -13,11 +13,11 @@ import xarray as xr
 from click.testing import CliRunner
 
 from conftest import make_scenario
-from grainflow import studies
 from grainflow.cli import main
 from grainflow.errors import ScenarioError
 from grainflow.examples import example_path
 from grainflow.grids import Grid1D
+from grainflow.many import studies
 from grainflow.run.simulation import simulate
 from grainflow.scenarios import Scenario
 

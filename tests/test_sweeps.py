@@ -14,8 +14,8 @@ from grainflow.cli import main
 from grainflow.diagnostics import summary
 from grainflow.errors import ScenarioError, SimulationError
 from grainflow.io import open_result
+from grainflow.many.sweeps import INLINE, Sweep, run_many, run_sweep
 from grainflow.run.simulation import simulate
-from grainflow.sweeps import INLINE, Sweep, run_many, run_sweep
 
 BASE = """
 [model]

@@ -13,7 +13,7 @@ from grainflow.kernels.frames2d import frame_2d
 
 __all__ = [
     "anisotropy", "frame_diagnostics", "max_slope", "max_slope_2d", "property_report",
-    "stencil_slope", "summary",
+    "stencil_slope", "summary", "summary_lines",
 ]
 
 
@@ -176,3 +176,28 @@ def stencil_slope(u: np.ndarray, dx: float, kinds: np.ndarray | None = None) -> 
         if ok.any():
             out = max(out, float(np.abs(here - there)[ok].max()) / (float(st.h[d]) * dx))
     return out
+
+
+def summary_lines(ds: Any) -> list[str]:
+    """The few lines ``grainflow run`` prints at the end of a run: how it ended, the mass
+    change and ledger, the overshoot of max(u+v) and the slope, the properties of Section 5."""
+    s = summary(ds)
+    props = property_report(ds)
+    if ds.attrs["static"]:
+        state = f"static state reached at t={s['static_time']:.6g} (frames to t={s['t']:.6g})"
+    else:
+        state = f"{s['status']} at t={s['t']:.6g}"
+    created = "created" if s["ledger_final"] >= 0 else "destroyed"
+    words = {True: "ok", False: "VIOLATED", None: "n/a (a source pours)"}
+    return [
+        f"{s['model']}: {state}; "
+        f"{s['steps']} steps ({s['rejected_steps']} rejected), {s['wall_seconds']:.2f} s",
+        f"  mass change {s['mass_change']:+.6g} (inflow {s['inflow']:.6g}, "
+        f"outflow {s['outflow']:.6g})",
+        f"  mass ledger: {abs(s['ledger_final']):.3g} {created} by the scheme "
+        f"(mass - mass(0) - inflow + outflow = {s['ledger_final']:+.3g} at the end, "
+        f"largest |.| {s['ledger_error']:.3g})",
+        f"  max(u+v) rose by {s['overshoot']:.6g}; max slope {s['max_slope']:.6g} "
+        f"(alpha={ds.attrs['alpha']:g})",
+        "  properties: " + ", ".join(f"{k} {words[v]}" for k, v in props.items()),
+    ]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
@@ -48,7 +48,7 @@ from grainflow.scenarios.tomlio import dump_toml, parse_toml, read_toml
 
 __all__ = [
     "GridSection", "InitialSection", "Meta", "ModelSection", "RunSection", "RunSpec", "Scenario",
-    "Sections", "SourceSection",
+    "Sections", "SourceSection", "parse_overrides",
 ]
 
 
@@ -262,7 +262,8 @@ class Scenario:
     @property
     def title(self) -> str:
         """The scenario's title, or its name when it has none."""
-        return str(self.sections.meta.title or self.name)
+        title = self.sections.meta.title
+        return self.name if title is None else str(title)
 
     @property
     def model(self) -> str:
@@ -427,6 +428,32 @@ class Scenario:
     def source(self) -> Source:
         """The source term (built once)."""
         return self._source
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """Overrides given as ``section.key=value`` (the command line's ``--set``), the value read
+    as TOML (or kept as text); a file named in a value is taken from the current folder.
+
+    Raises
+    ------
+    ScenarioError
+        For an item that is not ``section.key=value``.
+    """
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or "." not in key:
+            raise ScenarioError(f"--set {item!r}: use section.key=value, e.g. --set model.beta=2")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except (tomllib.TOMLDecodeError, RecursionError):
+            value = text
+        if isinstance(value, str) and value.lower().endswith((".npy", ".nc", ".png")):
+            value = str(Path(value).expanduser().absolute())  # a file named here: from here
+        out[key.strip()] = value
+    return out
 
 
 def _listed(value: Any) -> str:

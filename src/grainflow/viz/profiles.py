@@ -9,6 +9,8 @@ behind).
   panel per saved time (t = 0, 0.5, 1, 2, 3, 4 by default), the standing layer filled and the
   rolling layer drawn on top of it.
 * :func:`animate` -- every saved frame of a run, as a GIF (Pillow) or an MP4 (ffmpeg).
+
+The helpers every figure shares are in :mod:`grainflow.viz.common`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,15 @@ import numpy as np
 
 from grainflow.fields import label
 from grainflow.io import atomic_file
+from grainflow.viz.common import (
+    agg,
+    animation_formats,
+    animation_suffix,
+    heading,
+    pick_frames,
+    save_figure,
+    write_frames,
+)
 
 __all__ = [
     "PAPER_TIMES",
@@ -39,34 +50,6 @@ PAPER_TIMES: tuple[float, ...] = (0.0, 0.5, 1.0, 2.0, 3.0, 4.0)
 _U_COLOR = "#c8a46e"  # sand
 _U_EDGE = "#7a5c2e"
 _V_COLOR = "#d62728"  # the rolling layer, on top
-
-
-def save_figure(fig: Any, path: str | Path) -> Path:
-    """Save a matplotlib figure atomically and close it."""
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
-    try:
-        with atomic_file(path, path.suffix) as tmp:
-            fig.savefig(tmp, dpi=120, bbox_inches="tight")
-    finally:
-        plt.close(fig)
-    return path
-
-
-def _agg() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _pick_frames(times: np.ndarray, count: int) -> list[int]:
-    if times.size <= count:
-        return list(range(times.size))
-    return sorted({round(float(i)) for i in np.linspace(0, times.size - 1, count)})
 
 
 def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
@@ -97,7 +80,7 @@ def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
         ax, ax2 = axes[0, c], axes[1, c]
         x = ds["x"].values
         times = ds["time"].values
-        picks = _pick_frames(times, frames)
+        picks = pick_frames(times, frames)
         for k, i in enumerate(picks):
             color = cmap(k / max(1, len(picks) - 1))
             u = ds["u"].values[i]
@@ -142,7 +125,7 @@ def pick_times(times: np.ndarray, wanted: Sequence[float] | None = None) -> list
         i = int(np.argmin(np.abs(times - t)))
         if i not in picks:
             picks.append(i)
-    return picks or _pick_frames(times, 6)
+    return picks or pick_frames(times, 6)
 
 
 def _draw_layers(ax: Any, x: np.ndarray, u: np.ndarray, v: np.ndarray, *, legend: bool) -> None:
@@ -185,7 +168,7 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
     gives ``max v`` of that frame, since a thin rolling layer is hard to see at the scale of the
     pile. The paper shows (Section 7) the initial configuration on the left of Figs. 9 and 12.
     """
-    plt = _agg()
+    plt = agg()
     picks = pick_times(ds["time"].values, times)
     rows = max(1, (len(picks) + 1) // 2)
     fig, axes = plt.subplots(rows, 2, figsize=(9.0, 2.55 * rows + 0.5), squeeze=False,
@@ -209,7 +192,7 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
         if k >= len(picks) - 2:
             ax.set_xlabel(label("x"))
             ax.xaxis.set_tick_params(labelbottom=True)
-    fig.suptitle(_heading(ds, title), fontsize=10)
+    fig.suptitle(heading(ds, title), fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -235,7 +218,7 @@ def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float]
     the paper-like figure hides it; this one shows it at its own scale. By Property 5.4 every
     curve lies above the previous one.
     """
-    plt = _agg()
+    plt = agg()
     cols = max(1, len(results))
     fig, axes = plt.subplots(1, cols, figsize=(4.6 * cols, 3.2), squeeze=False, sharey=True)
     cmap = plt.get_cmap("viridis")
@@ -249,7 +232,7 @@ def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float]
                 continue
             ax.plot(x, u[i] - u[0], color=cmap(k / max(1, len(picks) - 1)), lw=1.2,
                     label=f"t = {float(ds['time'].values[i]):.3g}")
-        ax.set_title(_heading(ds, ""), fontsize=9)
+        ax.set_title(heading(ds, ""), fontsize=9)
         ax.set_xlabel(label("x"))
         ax.grid(True, lw=0.3)
         if c == 0:
@@ -259,27 +242,6 @@ def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float]
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
-
-
-def _heading(ds: Any, title: str, width: int = 100) -> str:
-    """``title: model (parameters)``, on two lines when longer than ``width`` characters."""
-    a = ds.attrs
-    params = ", ".join(f"{k}={float(a[k]):g}" for k in ("alpha", "beta", "gamma") if k in a)
-    model = f"{a.get('model', '')} ({params})" if params else str(a.get("model", ""))
-    if not title:
-        return model
-    one_line = f"{title}: {model}"
-    return one_line if len(one_line) <= width else f"{title}\n{model}"
-
-
-def animation_formats() -> list[str]:
-    """The animation formats this machine can write: ``"gif"`` always, ``"mp4"`` with ffmpeg."""
-    import matplotlib.animation as manimation
-
-    formats = ["gif"]
-    if manimation.writers.is_available("ffmpeg"):
-        formats.append("mp4")
-    return formats
 
 
 def animate(ds: Any, path: str | Path, title: str = "", fps: int = 10,
@@ -311,58 +273,23 @@ def animate(ds: Any, path: str | Path, title: str = "", fps: int = 10,
     a few hundred frames take seconds.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise ValueError(f"{path}: animations are written as .gif or .mp4, not {suffix!r}")
-    if suffix == ".mp4" and "mp4" not in animation_formats():
-        raise ValueError(f"{path}: writing .mp4 needs ffmpeg, which is not installed")
-    blit = suffix == ".gif"
-    plt = _agg()
+    blit = animation_suffix(path) == ".gif"
+    plt = agg()
     fig, update = _animation_figure(ds, title, dpi, blit)
     n_frames = int(ds.sizes["time"])
     try:
         with atomic_file(path, path.suffix) as tmp:
-            _write_animation(fig, update, n_frames, tmp, blit, fps, dpi)
+            write_frames(fig, update, n_frames, tmp, blit, fps, dpi)
     finally:
         plt.close(fig)
     return path
-
-
-def _write_animation(fig: Any, update: Any, n_frames: int, tmp: Path, blit: bool, fps: int,
-                     dpi: int) -> None:
-    """Draw every frame of an animation into ``tmp`` (GIF through Pillow, MP4 through ffmpeg)."""
-    from PIL import Image
-
-    if blit:
-        canvas = fig.canvas
-        canvas.draw()
-        background = canvas.copy_from_bbox(fig.bbox)
-        images: list[Any] = []
-        for i in range(n_frames):
-            canvas.restore_region(background)
-            for artist in update(i):
-                artist.axes.draw_artist(artist)
-            rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB")
-            # one palette for the whole run (the colours do not change between frames)
-            images.append(rgb.quantize(colors=64) if not images else
-                          rgb.quantize(palette=images[0], dither=Image.Dither.NONE))
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=max(20, round(1000 / fps)), loop=0)
-    else:
-        import matplotlib.animation as manimation
-
-        writer = manimation.FFMpegWriter(fps=fps)
-        with writer.saving(fig, tmp, dpi):
-            for i in range(n_frames):
-                update(i)
-                writer.grab_frame()
 
 
 def _animation_figure(ds: Any, title: str, dpi: int, blit: bool) -> tuple[Any, Any]:
     """The figure of :func:`animate` and a function that draws frame ``i`` into it."""
     from matplotlib.patches import Patch
 
-    plt = _agg()
+    plt = agg()
     x = ds["x"].values
     times = ds["time"].values
     us, vs = ds["u"].values, ds["v"].values
@@ -372,7 +299,7 @@ def _animation_figure(ds: Any, title: str, dpi: int, blit: bool) -> tuple[Any, A
     ax.set_xlim(float(x[0]), float(x[-1]))
     ax.set_xlabel(label("x"))
     ax.set_ylabel("height [L]")
-    ax.set_title(_heading(ds, title, width=70), fontsize=9)
+    ax.set_title(heading(ds, title, width=70), fontsize=9)
     ax.legend(handles=[Patch(color=_U_COLOR, label="standing layer u"),
                        Patch(color=_V_COLOR, label="rolling layer v (on top of u)")],
               fontsize=7, loc="upper right", framealpha=0.9)

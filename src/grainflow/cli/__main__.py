@@ -1,0 +1,5 @@
+"""``python -m grainflow.cli``: the command line."""
+
+from grainflow.cli import main
+
+main()

@@ -1,0 +1,102 @@
+"""Run several models on one scenario, write each result, and draw the figures that fit the
+table: profiles of 1-D results, shaded maps of 2-D ones.
+
+The command line's ``example``, ``demo`` and ``compare``, and
+:func:`grainflow.many.compare.compare`, are this one workflow with their own files and
+figures: :func:`run_models` runs the models (through
+:func:`grainflow.run.simulation.simulate`, or the caller's own ``run``),
+:func:`result_figures` and :func:`animation` pick the figure by the result's dimension, and
+:func:`example_figures` adds what ``grainflow example`` writes per model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from grainflow.scenarios import Scenario
+
+__all__ = ["animation", "example_figures", "growth_figure", "result_figures", "run_models"]
+
+#: ``run(scenario, path, label) -> dataset``: how one model's run is made and written.
+RunOne = Callable[[Scenario, "Path | None", str], Any]
+
+
+def run_models(scenarios: Mapping[str, Scenario], paths: Mapping[str, Path | None],
+               run: RunOne | None = None,
+               on_result: Callable[[str, Any, Path | None], None] | None = None,
+               overwrite: bool = False) -> dict[str, Any]:
+    """Run each model's scenario in order, writing its result to ``paths[model]``.
+
+    ``run`` makes one run (default: :func:`~grainflow.run.simulation.simulate` with ``out``
+    and ``overwrite``); ``on_result(model, dataset, path)`` is called after each. Returns the
+    datasets by model name, in the order given.
+    """
+    if run is None:
+        from grainflow.run.simulation import simulate
+
+        def run(sc: Scenario, path: Path | None, label: str) -> Any:
+            return simulate(sc, out=path, overwrite=overwrite)
+
+    results: dict[str, Any] = {}
+    for m, sc in scenarios.items():
+        ds = run(sc, paths[m], m)
+        results[m] = ds
+        if on_result is not None:
+            on_result(m, ds, paths[m])
+    return results
+
+
+def result_figures(results: Sequence[Any], path: Path, title: str) -> list[Path]:
+    """The figure of ``results``: profiles in 1-D; shaded maps of u and v in 2-D (one figure
+    per result, ``NAME-MODEL.png`` when there are several)."""
+    from grainflow.viz.maps import is_2d, plot_maps
+
+    if not any(is_2d(ds) for ds in results):
+        from grainflow.viz.profiles import plot_profiles
+
+        return [plot_profiles(results, path, title=title)]
+    if len(results) == 1:
+        return [plot_maps(results[0], path, title=title)]
+    return [
+        plot_maps(ds, path.with_name(f"{path.stem}-{ds.attrs.get('model', k)}{path.suffix}"),
+                  title=title)
+        for k, ds in enumerate(results)
+    ]
+
+
+def animation(ds: Any, path: Path, title: str) -> Path:
+    """An animation of every saved frame of ``ds`` (2-D maps, or 1-D profiles); a
+    ``ValueError`` for a format this machine cannot write."""
+    from grainflow.viz.maps import animate_maps, is_2d
+
+    if is_2d(ds):
+        return animate_maps(ds, path, title=title)
+    from grainflow.viz.profiles import animate
+
+    return animate(ds, path, title=title)
+
+
+def example_figures(ds: Any, out: Path, name: str, model: str, title: str) -> Iterator[Path]:
+    """What ``grainflow example`` writes per model, each file as it is written: the paper's
+    layout (1-D results) and an animation of the whole run in every format this machine
+    writes."""
+    from grainflow.viz.maps import is_2d
+    from grainflow.viz.profiles import animation_formats, plot_paper_figure
+
+    if not is_2d(ds):
+        yield plot_paper_figure(ds, out / f"{name}-{model}-paper.png", title=title)
+    for fmt in animation_formats():
+        yield animation(ds, out / f"{name}-{model}.{fmt}", title)
+
+
+def growth_figure(results: Sequence[Any], path: Path, title: str) -> Path | None:
+    """The growth of the standing layer of 1-D results (``None`` for 2-D ones)."""
+    from grainflow.viz.maps import is_2d
+
+    if any(is_2d(ds) for ds in results):
+        return None
+    from grainflow.viz.profiles import plot_growth
+
+    return plot_growth(results, path, title=title)
