@@ -1,4 +1,5 @@
-"""Shared fixtures: a seeded random generator, floating-point errors raised, small scenarios."""
+"""Shared fixtures and helpers: a seeded random generator, floating-point errors raised, small
+scenarios, random admissible states in 1-D and 2-D."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
+from grainflow.reference.discrete import neighbours
 from grainflow.scenarios import Scenario
 
 
@@ -41,3 +44,67 @@ def make_scenario(**sections: dict[str, Any]) -> Scenario:
 @pytest.fixture
 def small() -> Scenario:
     return make_scenario()
+
+
+# --- random admissible states (1-D, 2-D) --------------------------------------------------
+
+
+def admissible_pile(heights: np.ndarray, alpha: float, dx: float) -> np.ndarray:
+    """The largest alpha-Lipschitz function below ``heights`` that vanishes at both edges."""
+    n = heights.size - 1
+    h = heights.copy()
+    h[0] = h[-1] = 0.0
+    x = dx * np.arange(n + 1)
+    return np.min(h[None, :] + alpha * np.abs(x[:, None] - x[None, :]), axis=1)
+
+
+def random_state(rng: np.random.Generator, n: int, alpha: float = 1.0,
+                 ties: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    dx = 1.0 / n
+    heights = rng.uniform(0, 0.6, n + 1)
+    if ties:  # plateaus, exact critical slopes and equal drops on both sides
+        heights = np.round(heights / dx) * dx
+    u = admissible_pile(heights, alpha, dx)
+    v = rng.uniform(0, 0.05, n + 1) * (rng.uniform(size=n + 1) < 0.7)
+    v[0] = v[-1] = 0.0
+    return u, v
+
+
+def relax_2d(values: np.ndarray, kinds: np.ndarray) -> np.ndarray:
+    """Smallest field <= values with steps of at most 1 between non-wall neighbours, 0 on sinks."""
+    g = np.where(kinds == SINK, 0.0, values).astype(float)
+    g[kinds == WALL] = np.inf
+    for _ in range(g.size):
+        inner = g[1:-1, 1:-1]
+        bound = np.minimum.reduce([n + 1.0 for n in neighbours(g)])
+        new = np.where(kinds[1:-1, 1:-1] == ACTIVE, np.minimum(inner, bound), inner)
+        if np.array_equal(new, inner):
+            break
+        g[1:-1, 1:-1] = new
+    g[kinds == WALL] = 0.0
+    return g
+
+
+def random_grid(rng: np.random.Generator, nx: int = 23, ny: int = 17) -> Grid2D:
+    """A table with a random round hole, random walls, and square cells."""
+    x = np.linspace(0, 1, nx + 1)[None, :]
+    y = np.linspace(0, ny / nx, ny + 1)[:, None]
+    table = (x - 0.5) ** 2 + (y - 0.35) ** 2 < 0.6**2
+    table &= (x - rng.uniform(0.2, 0.8)) ** 2 + (y - 0.4) ** 2 > 0.1**2
+    walls = rng.random((ny + 1, nx + 1)) < 0.05
+    return Grid2D(1.0, ny / nx, nx, ny, table=table, walls=walls)
+
+
+def random_state_2d(
+    rng: np.random.Generator, grid: Grid2D, alpha: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An admissible state: u on a quantised relief (many ties, critical slopes), v, f >= 0."""
+    kinds = grid.kinds
+    relief = relax_2d(rng.integers(0, 8, grid.shape).astype(float), kinds)
+    u = alpha * grid.dx * relief * rng.choice([1.0, 0.5, 0.25])
+    if rng.random() < 0.5:  # off the lattice of heights as well
+        u = np.minimum(u, alpha * grid.dx * relax_2d(rng.uniform(0, 8, grid.shape), kinds))
+    active = kinds == ACTIVE
+    v = np.where(active & (rng.random(grid.shape) < 0.7), rng.uniform(0, 0.05, grid.shape), 0.0)
+    f = np.where(rng.random(grid.shape) < 0.3, rng.uniform(0, 2, grid.shape), 0.0)
+    return np.where(active, u, 0.0), v, f

@@ -10,6 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import random_grid
+from conftest import random_state_2d as random_state
 from grainflow import threads
 from grainflow.diagnostics import property_report
 from grainflow.errors import ScenarioError
@@ -23,7 +25,6 @@ from grainflow.reference.discrete import reference_shares_2d
 from grainflow.run.simulation import simulate
 from grainflow.scenarios import Scenario
 from grainflow.viz.maps import section_heights
-from test_2d_kernels import random_grid, random_state
 
 MODELS_2D = (PaperDiscrete, ConservativeDiscrete)
 

@@ -10,6 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import random_grid
+from conftest import random_state_2d as random_state
 from grainflow import threads
 from grainflow.diagnostics import property_report
 from grainflow.examples import example_path
@@ -23,7 +25,6 @@ from grainflow.run.simulation import simulate
 from grainflow.run.stepping import Control, RunState, evolve
 from grainflow.scenarios import Scenario
 from grainflow.scenarios.tableedge import MIN_FRACTION
-from test_2d_kernels import random_grid, random_state
 
 
 @pytest.fixture(autouse=True)

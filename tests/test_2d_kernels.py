@@ -7,54 +7,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
+from conftest import random_grid
+from conftest import random_state_2d as random_state
+from grainflow.grids import ACTIVE, WALL, Grid2D
 from grainflow.kernels import checks, stencil_codegen
 from grainflow.kernels.stencil import DIRECTIONS, open_directions, stencil
 from grainflow.models.base import Params
 from grainflow.models.discrete import PaperDiscrete
 from grainflow.models.discrete_conservative import ConservativeDiscrete
 from grainflow.reference import discrete, discrete_conservative
-from grainflow.reference.discrete import neighbours
-
-
-def _relax(values: np.ndarray, kinds: np.ndarray) -> np.ndarray:
-    """Smallest field <= values with steps of at most 1 between non-wall neighbours, 0 on sinks."""
-    g = np.where(kinds == SINK, 0.0, values).astype(float)
-    g[kinds == WALL] = np.inf
-    for _ in range(g.size):
-        inner = g[1:-1, 1:-1]
-        bound = np.minimum.reduce([n + 1.0 for n in neighbours(g)])
-        new = np.where(kinds[1:-1, 1:-1] == ACTIVE, np.minimum(inner, bound), inner)
-        if np.array_equal(new, inner):
-            break
-        g[1:-1, 1:-1] = new
-    g[kinds == WALL] = 0.0
-    return g
-
-
-def random_grid(rng: np.random.Generator, nx: int = 23, ny: int = 17) -> Grid2D:
-    """A table with a random round hole, random walls, and square cells."""
-    x = np.linspace(0, 1, nx + 1)[None, :]
-    y = np.linspace(0, ny / nx, ny + 1)[:, None]
-    table = (x - 0.5) ** 2 + (y - 0.35) ** 2 < 0.6**2
-    table &= (x - rng.uniform(0.2, 0.8)) ** 2 + (y - 0.4) ** 2 > 0.1**2
-    walls = rng.random((ny + 1, nx + 1)) < 0.05
-    return Grid2D(1.0, ny / nx, nx, ny, table=table, walls=walls)
-
-
-def random_state(
-    rng: np.random.Generator, grid: Grid2D, alpha: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """An admissible state: u on a quantised relief (many ties, critical slopes), v, f >= 0."""
-    kinds = grid.kinds
-    relief = _relax(rng.integers(0, 8, grid.shape).astype(float), kinds)
-    u = alpha * grid.dx * relief * rng.choice([1.0, 0.5, 0.25])
-    if rng.random() < 0.5:  # off the lattice of heights as well
-        u = np.minimum(u, alpha * grid.dx * _relax(rng.uniform(0, 8, grid.shape), kinds))
-    active = kinds == ACTIVE
-    v = np.where(active & (rng.random(grid.shape) < 0.7), rng.uniform(0, 0.05, grid.shape), 0.0)
-    f = np.where(rng.random(grid.shape) < 0.3, rng.uniform(0, 2, grid.shape), 0.0)
-    return np.where(active, u, 0.0), v, f
 
 
 @pytest.mark.parametrize(

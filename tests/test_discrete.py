@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import make_scenario
+from conftest import admissible_pile, make_scenario, random_state
 from grainflow import simulate
 from grainflow.diagnostics import property_report
 from grainflow.errors import SimulationError
@@ -21,27 +21,6 @@ VARIANTS = [
     (discrete.PaperDiscrete, ref_discrete.reference_step),
     (discrete_conservative.ConservativeDiscrete, ref_conservative.reference_step),
 ]
-
-
-def admissible_pile(heights: np.ndarray, alpha: float, dx: float) -> np.ndarray:
-    """The largest alpha-Lipschitz function below ``heights`` that vanishes at both edges."""
-    n = heights.size - 1
-    h = heights.copy()
-    h[0] = h[-1] = 0.0
-    x = dx * np.arange(n + 1)
-    return np.min(h[None, :] + alpha * np.abs(x[:, None] - x[None, :]), axis=1)
-
-
-def random_state(rng: np.random.Generator, n: int, alpha: float = 1.0,
-                 ties: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    dx = 1.0 / n
-    heights = rng.uniform(0, 0.6, n + 1)
-    if ties:  # plateaus, exact critical slopes and equal drops on both sides
-        heights = np.round(heights / dx) * dx
-    u = admissible_pile(heights, alpha, dx)
-    v = rng.uniform(0, 0.05, n + 1) * (rng.uniform(size=n + 1) < 0.7)
-    v[0] = v[-1] = 0.0
-    return u, v
 
 
 @pytest.mark.parametrize(("cls", "reference"), VARIANTS)

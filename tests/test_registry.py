@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import random_state
 from grainflow.errors import ScenarioError
 from grainflow.grids import Grid1D
 from grainflow.kernels import loop, stages
 from grainflow.models import MODELS
 from grainflow.models.base import GUARANTEES, ContinuumModel, DiscreteModel, Params
-from test_discrete import random_state
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))

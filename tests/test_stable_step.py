@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import random_grid, random_state, random_state_2d
 from grainflow.grids import ACTIVE, WALL, Grid1D
 from grainflow.kernels import checks, rates
 from grainflow.models.base import TIE_RTOL, Params
@@ -25,9 +26,6 @@ from grainflow.reference.discrete import (
     reference_shares,
     reference_shares_2d,
 )
-from test_2d_kernels import random_grid
-from test_2d_kernels import random_state as random_state_2d
-from test_discrete import random_state
 
 CLASSES = [PaperDiscrete, ConservativeDiscrete]
 ALL = checks.ENFORCE_NONNEG | checks.ENFORCE_MONOTONE | checks.ENFORCE_SLOPE | checks.ENFORCE_MAX

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from grainflow.kernels.constants import WALL
 from grainflow.kernels.frames2d import frame_2d
 
 __all__ = [
@@ -165,7 +166,7 @@ def stencil_slope(u: np.ndarray, dx: float, kinds: np.ndarray | None = None) -> 
     from grainflow.kernels.stencil import stencil
 
     st = stencil(16)
-    wall = np.zeros(u.shape, bool) if kinds is None else kinds == 2
+    wall = np.zeros(u.shape, bool) if kinds is None else kinds == WALL
     out = 0.0
     ny, nx = u.shape
     for d in range(st.half):

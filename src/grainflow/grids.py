@@ -14,6 +14,7 @@ from functools import cached_property
 import numpy as np
 
 from grainflow.errors import ScenarioError
+from grainflow.kernels.constants import ACTIVE, SINK, WALL
 
 __all__ = ["ACTIVE", "SINK", "WALL", "Grid", "Grid1D", "Grid2D"]
 
@@ -78,10 +79,6 @@ class Grid1D:
         """Human-readable location of a node for messages."""
         i = int(np.ravel(index)[0])
         return f"x={self.x[i]:.6g} (node {i})"
-
-
-#: Node kinds of a 2-D table (the values of :attr:`Grid2D.kinds`).
-SINK, ACTIVE, WALL = 0, 1, 2
 
 
 @dataclass(frozen=True)

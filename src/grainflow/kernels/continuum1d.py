@@ -27,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from grainflow.kernels.constants import TIE_RTOL
+
 __all__ = [
     "BCRE",
     "HK",
@@ -43,10 +45,6 @@ __all__ = [
 
 #: Model codes of the compiled kernels.
 HK, MODIFIED, BCRE = 0, 1, 2
-
-#: Height differences below ``TIE_RTOL*alpha*dx`` are ties (the value of
-#: :data:`grainflow.models.base.TIE_RTOL`, which the kernels cannot import).
-TIE_RTOL = 1e-9
 
 
 @njit(cache=True)

@@ -29,12 +29,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from grainflow.kernels.continuum1d import TIE_RTOL
+from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
 
 __all__ = ["exchange_rate", "hk_tendency", "modified_tendency", "reach", "transport_rate"]
 
-SINK, ACTIVE, WALL = 0, 1, 2
 _AXES = np.array([0, 2, 4, 6], dtype=np.int64)  # E, N, W, S in gradient2d.DIRECTIONS
 _DK = np.array([0, 1, 0, -1], dtype=np.int64)
 _DI = np.array([1, 0, -1, 0], dtype=np.int64)

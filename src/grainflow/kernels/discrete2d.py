@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels import checks
+from grainflow.kernels.constants import ACTIVE, SINK, WALL
 
 __all__ = [
     "deposit",
@@ -35,7 +36,6 @@ __all__ = [
     "table_sum",
 ]
 
-SINK, ACTIVE, WALL = 0, 1, 2
 _NEG = -np.inf
 
 

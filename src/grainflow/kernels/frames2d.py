@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["frame_2d"]
+from grainflow.kernels.constants import ACTIVE, WALL
 
-SINK, ACTIVE, WALL = 0, 1, 2
+__all__ = ["frame_2d"]
 
 
 @njit(cache=True, parallel=True)

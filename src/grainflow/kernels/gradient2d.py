@@ -52,6 +52,8 @@ import math
 import numpy as np
 from numba import njit
 
+from grainflow.kernels.constants import ACTIVE, SINK, WALL
+
 # These functions are inlined into the kernels of grainflow.kernels.continuum2d, whose numba
 # cache is keyed on that file: after editing this one, remove the cached kernels
 # (src/grainflow/kernels/__pycache__/continuum2d.*.nb[ic]) or they keep the old code.
@@ -61,7 +63,6 @@ __all__ = ["AXIS", "DIRECTIONS", "NORM", "SQRT2", "axis_drop", "edge_drop", "slo
 #: The two ways to take ``G`` (see the module notes).
 NORM, AXIS = 0, 1
 
-SINK, ACTIVE, WALL = 0, 1, 2
 SQRT2 = math.sqrt(2.0)
 
 #: The eight mesh directions ``(dk, di)`` (k along y, i along x), counter-clockwise from east:

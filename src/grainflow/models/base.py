@@ -18,6 +18,7 @@ import numpy as np
 
 from grainflow.errors import ScenarioError
 from grainflow.kernels import gradient2d
+from grainflow.kernels.constants import TIE_RTOL
 
 __all__ = [
     "GRADIENTS",
@@ -28,10 +29,6 @@ __all__ = [
     "Params",
     "check_gradient",
 ]
-
-#: Height differences below ``TIE_RTOL * alpha * dx`` count as ties (flat). Used everywhere
-#: the discrete models compare heights, so that ties do not flip with round-off.
-TIE_RTOL = 1e-9
 
 #: How the 2-D exchange takes ``G`` (:mod:`grainflow.kernels.gradient2d`), by option name.
 GRADIENTS = {"norm": gradient2d.NORM, "axis": gradient2d.AXIS}

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from grainflow.kernels import discrete1d, discrete2d, rates
-from grainflow.models.base import TIE_RTOL
+from grainflow.kernels.constants import TIE_RTOL
 
 __all__ = ["discrete_stable_step", "paper_transport_rate"]
 

@@ -144,7 +144,7 @@ def reference_step_2d(
     v_new = np.zeros_like(v)
     v_new[1:-1, 1:-1] = np.where(act, inner + dt * f[1:-1, 1:-1], 0.0)
     # outflow: what a node next to sinks loses by (8.2), times its share toward them
-    to_sink = sum(r[d, 1:-1, 1:-1] * (kn[d] == 0) for d in range(4))
+    to_sink = sum(r[d, 1:-1, 1:-1] * (kn[d] == SINK) for d in range(4))
     gain = sum(np.where(up > eps, t * up, 0.0) for up, t in zip(ups, toward, strict=True))
     loss = np.where(higher, dt * p.beta / dx**2 * gain * vc, np.where(lower, vc, 0.0))
     outflow = float((to_sink * loss)[act].sum()) * dx * dx

@@ -22,7 +22,7 @@ import numpy as np
 
 from grainflow.errors import ScenarioError
 from grainflow.grids import ACTIVE, WALL, Grid, Grid2D
-from grainflow.models.base import TIE_RTOL
+from grainflow.kernels.constants import TIE_RTOL
 
 __all__ = [
     "check_edges", "check_finite_pour", "check_nonnegative", "check_off_table", "check_slopes",
