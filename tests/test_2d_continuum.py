@@ -107,7 +107,7 @@ def _run(model, scenario: Scenario) -> RunState:
     u, v = scenario.initial_state()
     state = RunState(t=0.0, u=u, v=v, max_bound=float((u + v).max()))
     run = scenario.run
-    control = Control(save_times=run.save_times, cfl=run.cfl, scheme=model.scheme)
+    control = Control(save_times=run.save_times, cfl=run.cfl)
     evolve(model, state, scenario.source(), scenario.grid, control, lambda s: None)
     return state
 

@@ -108,3 +108,16 @@ def test_every_model_documents_its_equations(name: str) -> None:
     module = importlib.import_module(MODELS[name].__module__)
     assert module.__doc__ and "Notes" in module.__doc__
     assert "(" in module.__doc__  # names the paper's equation numbers
+
+
+def test_every_scheme_is_a_convex_combination_of_euler_steps() -> None:
+    """Each stage of an SSP scheme in Shu-Osher form is ``a*y0 + b*(Euler step)`` with
+    ``a, b >= 0`` and ``a + b = 1``: what keeps every property one Euler step keeps."""
+    from grainflow.models.continuum import SCHEMES
+
+    for name, scheme in SCHEMES.items():
+        assert scheme[0] == (0.0, 1.0), name
+        for a, b in scheme:
+            assert a >= 0.0 and b > 0.0 and a + b == 1.0, (name, a, b)
+    used = {cls.scheme for cls in MODELS.values() if cls.kind == "continuum"}
+    assert used <= set(SCHEMES)

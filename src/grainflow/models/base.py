@@ -4,7 +4,7 @@ A *discrete* model gives its step: ``step(u, v, f, dt, u_out, v_out, bound) -> o
 A *continuum* model gives its tendency: ``tendency(u, v, f, du, dv) -> outflow rate``. Both give
 ``stable_step(u, v)``, the largest step for which their guarantees hold, and ``loop_family()``,
 their place in the one compiled loop that calls them (:mod:`grainflow.kernels.loop`, driven by
-:mod:`grainflow.stepping`). The continuum models share one body
+:mod:`grainflow.run.stepping`). The continuum models share one body
 (:class:`grainflow.models.continuum.ContinuumBase`); the registry is
 :data:`grainflow.models.registry.MODELS`.
 """

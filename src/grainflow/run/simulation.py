@@ -68,7 +68,6 @@ def prepare(scenario: Scenario) -> tuple[Any, RunState, Control]:
         cfl=run.cfl,
         dt_max=run.dt,
         max_steps=run.max_steps,
-        scheme=getattr(instance, "scheme", "euler"),
     )
     return instance, state, control
 

@@ -78,14 +78,14 @@ class RunState:
 
 @dataclass(frozen=True)
 class Control:
-    """Step-size control of one run."""
+    """Step-size control of one run (a continuum model's scheme is the model's own, in its
+    :meth:`loop_family`)."""
 
     save_times: tuple[float, ...]
     cfl: float = 0.9
     dt_max: float | None = None
     max_steps: int | None = None
     max_halvings: int = 40
-    scheme: str = "euler"
     burst: int | None = None  # most steps between two calls of should_stop (None: automatic)
 
 
