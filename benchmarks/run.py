@@ -135,7 +135,7 @@ def grainflow_command() -> list[str]:
 
 def pile_1d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0,
             source: str = "0") -> Any:
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     run: dict[str, Any] = {"t_end": t_end, "save_every": t_end}
     if max_steps is not None:
@@ -153,7 +153,7 @@ def conveyor_1d(n: int, model: str) -> Any:
     """The ``conveyor`` example (a source on an empty table; slopes reach the critical one),
     one frame at the end."""
     from grainflow.examples import example_path
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     return Scenario.from_toml(example_path("conveyor")).with_overrides(
         {"model.name": model, "grid.n": n, "run.save_every": 3.0})
@@ -161,7 +161,7 @@ def conveyor_1d(n: int, model: str) -> Any:
 
 def pile_2d(n: int, model: str, max_steps: int | None = None, t_end: float = 4.0,
             directions: int | None = None) -> Any:
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     run: dict[str, Any] = {"t_end": t_end, "save_every": t_end}
     if max_steps is not None:
@@ -180,7 +180,7 @@ def has_2d() -> bool:
     """Whether the 2-D discrete models run (a 2-D scenario builds and a model accepts it)."""
     try:
         from grainflow.kernels import checks, discrete2d  # noqa: F401
-        from grainflow.simulation import prepare
+        from grainflow.run.simulation import prepare
 
         prepare(pile_2d(8, "discrete"))
         return hasattr(checks, "check_2d")
@@ -192,8 +192,8 @@ class KernelCase:
     """One model's step plus the stepper's check, repeated from a fixed state."""
 
     def __init__(self, scenario: Any) -> None:
-        from grainflow.simulation import prepare
-        from grainflow.stepping import step_check
+        from grainflow.run.simulation import prepare
+        from grainflow.run.stepping import step_check
 
         self.model, state, control = prepare(scenario)
         self.grid = scenario.grid
@@ -254,8 +254,8 @@ def section_startup(args: argparse.Namespace) -> list[Row]:
 
 
 def section_1d(args: argparse.Namespace) -> list[Row]:
-    from grainflow.models import discrete, discrete_conservative
-    from grainflow.simulation import simulate
+    from grainflow.reference import discrete, discrete_conservative
+    from grainflow.run.simulation import simulate
 
     rows: list[Row] = []
     n = 1024
@@ -322,7 +322,7 @@ def section_1d(args: argparse.Namespace) -> list[Row]:
 #: ``strong``  and the step keeps the scheme's strong stability: each forward Euler part of an
 #:             SSP stage is within the model's ``stable_step`` at the state that part starts
 #:             from (continuum models); the step is within the exact transport rate of the
-#:             current state, ``models.discrete.transport_rate``, without the cap at one
+#:             current state, ``discrete_bounds.paper_transport_rate``, without the cap at one
 #:             critical neighbour that ``stable_step`` adds (discrete models): each update a
 #:             convex combination;
 #: ``bound``   and the step is within the model's own ``stable_step`` (``cfl = 1``).
@@ -334,11 +334,11 @@ class ModelStep:
     (the step the compiled loop makes, bit for bit: ``tests/test_registry.py``)."""
 
     def __init__(self, model: Any, shape: tuple[int, ...]) -> None:
-        from grainflow import stepping
+        from grainflow.models.continuum import SCHEMES
 
         self.model = model
         self.discrete = model.kind == "discrete"
-        self.stages = stepping.SCHEMES[getattr(model, "scheme", "euler")]
+        self.stages = SCHEMES[getattr(model, "scheme", "euler")]
         self.bound = math.inf
         self.du, self.dv = np.zeros(shape), np.zeros(shape)
 
@@ -362,8 +362,8 @@ class FixedRun:
     """Fixed steps of one scenario, made as the stepper makes them (:class:`ModelStep`)."""
 
     def __init__(self, scenario: Any) -> None:
-        from grainflow import stepping
-        from grainflow.simulation import prepare
+        from grainflow.run import stepping
+        from grainflow.run.simulation import prepare
 
         self.model, state, _ = prepare(scenario)
         self.scenario, self.grid = scenario, scenario.grid
@@ -379,7 +379,7 @@ class FixedRun:
     def strongly_stable(self, u: np.ndarray, v: np.ndarray, dt: float) -> bool:
         """Whether a step of ``dt`` from ``(u, v)`` keeps the scheme's strong stability."""
         from grainflow.kernels.stages import ssp_stage
-        from grainflow.models.discrete import transport_rate
+        from grainflow.models.discrete_bounds import paper_transport_rate
 
         model, adv = self.model, self.advance
         if adv.discrete:  # v* >= 0, (4.4), and the transport a convex combination
@@ -388,7 +388,7 @@ class FixedRun:
                 return False
             if model.conservative:  # total outflow <= v*: the shares sum to 1, drops <= alpha*dx
                 return p.beta <= 0.0 or dt <= dx / (p.beta * p.alpha)
-            rate = transport_rate(model, u, v, dt)
+            rate = paper_transport_rate(model, u, v, dt)
             return rate <= 0.0 or dt <= dx * dx / (p.beta * rate)
         su, sv = np.empty_like(u), np.empty_like(v)
         cu, cv = u, v
@@ -462,7 +462,7 @@ def largest_fixed_step(run: FixedRun, t_final: float, steps: int, reading: str,
 
 
 def section_steps(args: argparse.Namespace) -> list[Row]:
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     rows: list[Row] = []
     cases: list[tuple[str, str, Callable[[int, str], Any], int]] = [
@@ -571,8 +571,8 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
     counts = {k: calibrate(partial(r, 1)) for k, r in variants.items()}
     # the whole stepper (step proposal, checks, static test; saved frames not recorded), timed
     # by its own clock, interleaved with the rest
-    from grainflow.simulation import prepare
-    from grainflow.stepping import evolve
+    from grainflow.run.simulation import prepare
+    from grainflow.run.stepping import evolve
 
     t_max = max(threads)
     runs: dict[str, Any] = {}
@@ -616,7 +616,7 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
 def worker_memory(n: int, model: str) -> list[Row]:
     """A real ``simulate`` of a few steps with two saved frames: the process's peak memory."""
     import grainflow.io  # noqa: F401  (import everything a run imports before the baseline)
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     base = rss_mb()
     sc = pile_2d(n, model, max_steps=3, t_end=1e3)
@@ -822,8 +822,8 @@ def python_loop_run(scenario: Any) -> tuple[int, float]:
     """
     import dataclasses
 
-    from grainflow import stepping
-    from grainflow.simulation import prepare
+    from grainflow.run import stepping
+    from grainflow.run.simulation import prepare
 
     model, state, control = prepare(scenario)
     control = dataclasses.replace(control, burst=1)
@@ -839,7 +839,7 @@ def section_hk(args: argparse.Namespace) -> list[Row]:
     import pypde_hk
 
     from grainflow.models import MODELS
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     if "hk" not in MODELS:
         return [row("hk", "skipped", "-", note="MODELS['hk'] is not registered")]

@@ -10,6 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import random_grid
+from conftest import random_state_2d as random_state
 from grainflow import threads
 from grainflow.diagnostics import property_report
 from grainflow.errors import ScenarioError
@@ -17,12 +19,12 @@ from grainflow.examples import example_path
 from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
 from grainflow.kernels import checks
 from grainflow.models.base import Params
-from grainflow.models.discrete import PaperDiscrete, reference_shares_2d
+from grainflow.models.discrete import PaperDiscrete
 from grainflow.models.discrete_conservative import ConservativeDiscrete
-from grainflow.plotting2d import section_heights
-from grainflow.scenario import Scenario
-from grainflow.simulation import simulate
-from test_2d_kernels import random_grid, random_state
+from grainflow.reference.discrete import reference_shares_2d
+from grainflow.run.simulation import simulate
+from grainflow.scenarios import Scenario
+from grainflow.viz.maps import section_heights
 
 MODELS_2D = (PaperDiscrete, ConservativeDiscrete)
 

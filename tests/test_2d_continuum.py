@@ -10,18 +10,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import random_grid
+from conftest import random_state_2d as random_state
 from grainflow import threads
 from grainflow.diagnostics import property_report
 from grainflow.examples import example_path
 from grainflow.grids import Grid2D
 from grainflow.kernels.gradient2d import DIRECTIONS
-from grainflow.models import hk, modified, plane_reference
+from grainflow.models import hk, modified
 from grainflow.models.base import Params
-from grainflow.scenario import Scenario
-from grainflow.simulation import simulate
-from grainflow.stepping import Control, RunState, evolve
-from grainflow.tableedge import MIN_FRACTION
-from test_2d_kernels import random_grid, random_state
+from grainflow.models.continuum import GRADIENTS
+from grainflow.reference import plane as plane_reference
+from grainflow.run.simulation import simulate
+from grainflow.run.stepping import Control, RunState, evolve
+from grainflow.scenarios import Scenario
+from grainflow.scenarios.tableedge import MIN_FRACTION
 
 
 @pytest.fixture(autouse=True)
@@ -45,7 +48,7 @@ def random_edges(rng: np.random.Generator, grid: Grid2D) -> Grid2D:
      (modified.ModifiedModel, plane_reference.reference_modified_tendency_2d)],
 )
 def test_compiled_2d_tendency_matches_numpy_reference(cls, reference, gradient, rng) -> None:
-    code = hk.GRADIENTS[gradient]
+    code = GRADIENTS[gradient]
     for trial in range(8):
         grid = random_grid(rng)
         if trial % 2:
@@ -104,7 +107,7 @@ def _run(model, scenario: Scenario) -> RunState:
     u, v = scenario.initial_state()
     state = RunState(t=0.0, u=u, v=v, max_bound=float((u + v).max()))
     run = scenario.run
-    control = Control(save_times=run.save_times, cfl=run.cfl, scheme=model.scheme)
+    control = Control(save_times=run.save_times, cfl=run.cfl)
     evolve(model, state, scenario.source(), scenario.grid, control, lambda s: None)
     return state
 

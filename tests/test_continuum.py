@@ -19,15 +19,17 @@ from conftest import make_scenario
 from grainflow.cli import load_scenario
 from grainflow.grids import Grid1D
 from grainflow.models import MODELS, Params
-from grainflow.models import bcre as bcre_mod
-from grainflow.models import hk as hk_mod
-from grainflow.models import modified as modified_mod
-from grainflow.simulation import simulate
+from grainflow.reference.continuum import (
+    reference_bcre_tendency,
+    reference_hk_tendency,
+    reference_modified_tendency,
+)
+from grainflow.run.simulation import simulate
 
 REFERENCES = {
-    "bcre": bcre_mod.reference_tendency,
-    "hk": hk_mod.reference_tendency,
-    "modified": modified_mod.reference_tendency,
+    "bcre": reference_bcre_tendency,
+    "hk": reference_hk_tendency,
+    "modified": reference_modified_tendency,
 }
 CONTINUUM = tuple(REFERENCES)
 
@@ -439,7 +441,7 @@ def test_continuum_models_run_every_1d_example(name: str) -> None:
     """Coarse, short runs: no step failure, guarantees hold, flux forms keep the ledger."""
     from grainflow.diagnostics import property_report
     from grainflow.examples import example_path, list_examples
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     for example in list_examples():
         base = Scenario.from_toml(example_path(example))

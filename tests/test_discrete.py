@@ -7,39 +7,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import make_scenario
+from conftest import admissible_pile, make_scenario, random_state
 from grainflow import simulate
 from grainflow.diagnostics import property_report
 from grainflow.errors import SimulationError
 from grainflow.grids import Grid1D
 from grainflow.models import discrete, discrete_conservative
 from grainflow.models.base import Params
+from grainflow.reference import discrete as ref_discrete
+from grainflow.reference import discrete_conservative as ref_conservative
 
 VARIANTS = [
-    (discrete.PaperDiscrete, discrete.reference_step),
-    (discrete_conservative.ConservativeDiscrete, discrete_conservative.reference_step),
+    (discrete.PaperDiscrete, ref_discrete.reference_step),
+    (discrete_conservative.ConservativeDiscrete, ref_conservative.reference_step),
 ]
-
-
-def admissible_pile(heights: np.ndarray, alpha: float, dx: float) -> np.ndarray:
-    """The largest alpha-Lipschitz function below ``heights`` that vanishes at both edges."""
-    n = heights.size - 1
-    h = heights.copy()
-    h[0] = h[-1] = 0.0
-    x = dx * np.arange(n + 1)
-    return np.min(h[None, :] + alpha * np.abs(x[:, None] - x[None, :]), axis=1)
-
-
-def random_state(rng: np.random.Generator, n: int, alpha: float = 1.0,
-                 ties: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    dx = 1.0 / n
-    heights = rng.uniform(0, 0.6, n + 1)
-    if ties:  # plateaus, exact critical slopes and equal drops on both sides
-        heights = np.round(heights / dx) * dx
-    u = admissible_pile(heights, alpha, dx)
-    v = rng.uniform(0, 0.05, n + 1) * (rng.uniform(size=n + 1) < 0.7)
-    v[0] = v[-1] = 0.0
-    return u, v
 
 
 @pytest.mark.parametrize(("cls", "reference"), VARIANTS)
@@ -76,7 +57,7 @@ def test_limiter_matches_reference_and_keeps_the_bound(rng) -> None:
         dt = model.stable_step(u, v)
         u_out, v_out = np.empty_like(u), np.empty_like(v)
         out = model.step(u, v, f, dt, u_out, v_out, bound)
-        u_ref, v_ref, out_ref = discrete_conservative.reference_step(u, v, f, dt, grid.dx,
+        u_ref, v_ref, out_ref = ref_conservative.reference_step(u, v, f, dt, grid.dx,
                                                                      params, bound)
         free = np.empty_like(v)
         model.step(u, v, f, dt, np.empty_like(u), free)
@@ -133,7 +114,7 @@ def test_section_5_properties_at_every_saved_time(tmp_path_factory, heights, rol
 
 
 def _with_arrays(sc, u, v, folder):
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     np.save(folder / "u.npy", u)
     np.save(folder / "v.npy", v)
@@ -199,8 +180,8 @@ def test_paper_variant_reports_its_mass_defect() -> None:
 
 
 def test_a_failing_run_keeps_its_frames(monkeypatch) -> None:
-    from grainflow import stepping
     from grainflow.kernels import checks, loop
+    from grainflow.run import stepping
 
     sc = make_scenario(model={"name": "discrete-conservative"},
                        run={"t_end": 1.0, "save_every": 0.1})

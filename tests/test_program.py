@@ -12,10 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import make_scenario
-from grainflow import expressions, simulate
+from grainflow import simulate
 from grainflow.errors import ScenarioError, SimulationError
 from grainflow.kernels import program as P
-from grainflow.scenario import Scenario, Source
+from grainflow.scenarios import Scenario, expressions
+from grainflow.scenarios.inputs import Source
 
 X1 = np.linspace(0.0, 1.0, 101)
 Y1 = np.linspace(0.0, 0.5, 9)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import random_state
 from grainflow.errors import ScenarioError
 from grainflow.grids import Grid1D
 from grainflow.kernels import loop, stages
 from grainflow.models import MODELS
 from grainflow.models.base import GUARANTEES, ContinuumModel, DiscreteModel, Params
-from test_discrete import random_state
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
@@ -46,7 +46,7 @@ def test_model_contract(name: str, rng: np.random.Generator) -> None:
 
 def _python_step(model, u, v, f, dt):  # type: ignore[no-untyped-def]
     """One step made from the model's own methods: its step, or the stages of its scheme."""
-    from grainflow.stepping import SCHEMES
+    from grainflow.models.continuum import SCHEMES
 
     u_new, v_new = np.empty_like(u), np.empty_like(v)
     if model.kind == "discrete":
@@ -109,3 +109,16 @@ def test_every_model_documents_its_equations(name: str) -> None:
     module = importlib.import_module(MODELS[name].__module__)
     assert module.__doc__ and "Notes" in module.__doc__
     assert "(" in module.__doc__  # names the paper's equation numbers
+
+
+def test_every_scheme_is_a_convex_combination_of_euler_steps() -> None:
+    """Each stage of an SSP scheme in Shu-Osher form is ``a*y0 + b*(Euler step)`` with
+    ``a, b >= 0`` and ``a + b = 1``: what keeps every property one Euler step keeps."""
+    from grainflow.models.continuum import SCHEMES
+
+    for name, scheme in SCHEMES.items():
+        assert scheme[0] == (0.0, 1.0), name
+        for a, b in scheme:
+            assert a >= 0.0 and b > 0.0 and a + b == 1.0, (name, a, b)
+    used = {cls.scheme for cls in MODELS.values() if cls.kind == "continuum"}
+    assert used <= set(SCHEMES)

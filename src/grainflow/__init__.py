@@ -20,10 +20,10 @@ from typing import Any
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "Scenario": "grainflow.scenario",
+    "Scenario": "grainflow.scenarios",
     "ScenarioError": "grainflow.errors",
     "SimulationError": "grainflow.errors",
-    "simulate": "grainflow.simulation",
+    "simulate": "grainflow.run.simulation",
     "MODELS": "grainflow.models",
 }
 __all__ = [*_EXPORTS, "__version__"]

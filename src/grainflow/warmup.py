@@ -21,7 +21,7 @@ __all__ = ["announcing", "tiny", "warm", "warm_all"]
 def tiny(model: str, ndim: int, source: str = "none", directions: int | None = None) -> Any:
     """A scenario of two steps on a tiny table that calls the kernels a run of ``model`` on a
     ``ndim``-D table calls; ``source`` is ``"none"``, ``"fixed"`` or ``"timed"``."""
-    from grainflow.scenario import Scenario
+    from grainflow.scenarios import Scenario
 
     f = {"none": "0", "fixed": "0.5*(x > 0.3)*(x < 0.7)",
          "timed": "0.5*(x > 0.3)*(x < 0.7)*(t < 1)"}[source]
@@ -49,7 +49,7 @@ def _source_kind(scenario: Any) -> str:
 
 def warm(scenario: Any) -> float:
     """Compile (or load) the kernels a run of ``scenario`` needs; return the seconds it took."""
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     start = time.perf_counter()
     ndim = int(scenario.grid.ndim)
@@ -65,7 +65,7 @@ def warm_all(every_stencil: bool = False,
     ``every_stencil``, the 8- and 16-direction stencils); returns the total seconds."""
     from grainflow.errors import ScenarioError
     from grainflow.models import MODELS
-    from grainflow.simulation import simulate
+    from grainflow.run.simulation import simulate
 
     total = 0.0
     for name, cls in MODELS.items():

@@ -2,7 +2,7 @@
 instructions, interpreted row by row.
 
 A scenario's whitelisted expression for ``f(x, y, t)`` is translated once (by
-:func:`grainflow.expressions.program`) into a postfix program: an ``(m, 2)`` array of
+:func:`grainflow.scenarios.expressions.program`) into a postfix program: an ``(m, 2)`` array of
 ``(op, arg)`` pairs and an array of constants. :func:`evaluate` runs it over every row of the
 table into ``f``, on a stack of row buffers, with no Python and no allocation per step. Only
 the operations of the whitelist exist here: a program can read the coordinates, ``t`` and its

@@ -19,7 +19,6 @@ evaluator can run out of stack; a result that is complex (``(-1)**0.5``) is refu
 from __future__ import annotations
 
 import ast
-import difflib
 import functools
 import math
 import operator
@@ -28,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.errors import ScenarioError
+from grainflow.errors import ScenarioError, did_you_mean
 
 __all__ = ["ARITY", "CONSTANTS", "FUNCTIONS", "MAX_DEPTH", "MAX_LENGTH", "evaluate", "names_in",
            "parse", "program"]
@@ -196,8 +195,7 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
                                     "float can hold")
         elif isinstance(node, ast.Name):
             if node.id not in known and node.id not in FUNCTIONS:
-                hint = difflib.get_close_matches(node.id, sorted(known | set(FUNCTIONS)), n=1)
-                extra = f"; did you mean {hint[0]!r}?" if hint else ""
+                extra = did_you_mean(node.id, sorted(known | set(FUNCTIONS)))
                 names = ", ".join(sorted(known))
                 raise ScenarioError(
                     f"{where}: unknown name {node.id!r} in {text!r} (variables: {names}){extra}"
@@ -205,8 +203,7 @@ def parse(text: str, allowed: tuple[str, ...], where: str) -> ast.Expression:
         elif isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
                 name = node.func.id if isinstance(node.func, ast.Name) else ast.unparse(node.func)
-                hint = difflib.get_close_matches(name, sorted(FUNCTIONS), n=1)
-                extra = f"; did you mean {hint[0]!r}?" if hint else ""
+                extra = did_you_mean(name, sorted(FUNCTIONS))
                 raise ScenarioError(
                     f"{where}: {name!r} is not an allowed function in {text!r}{extra}"
                 )
@@ -368,97 +365,114 @@ def program(text: str, space: tuple[str, ...], scalars: Mapping[str, float],
         cannot reproduce (a transcendental function or a power of a comparison, which NumPy
         evaluates at half precision).
     """
-    from grainflow.kernels import program as P
-
     tree = parse(text, (*space, *scalars, "t"), where)
-    code: list[tuple[int, int]] = []
-    consts: list[float] = []
+    out = _Program(space, scalars)
+    try:
+        out.emit(tree.body)
+    except _Refuse:
+        return None
+    prog = np.array(out.code, dtype=np.int64).reshape(-1, 2)
+    return prog, np.array(out.consts, dtype=np.float64)
 
-    def push_const(value: float) -> None:
-        code.append((P.PUSH_C, len(consts)))
-        consts.append(float(value))
 
-    def spatial(node: ast.AST) -> bool:
-        return any(isinstance(n, ast.Name) and n.id in space for n in ast.walk(node))
+class _Refuse(Exception):
+    """An expression the program cannot reproduce bit for bit."""
 
-    def boolean(node: ast.AST) -> bool:
-        if isinstance(node, ast.Compare | ast.BoolOp):
-            return True
-        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.Not):
-            return True
-        if isinstance(node, ast.IfExp):
-            return boolean(node.body) and boolean(node.orelse)
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
-            if node.func.id in ("abs", "minimum", "maximum", "min", "max"):
-                return all(boolean(a) for a in node.args)
-            if node.func.id == "where":
-                return boolean(node.args[1]) and boolean(node.args[2])
-        return False
 
-    class _Refuse(Exception):
-        pass
+def _boolean(node: ast.AST) -> bool:
+    """Whether NumPy evaluates ``node`` to booleans."""
+    if isinstance(node, ast.Compare | ast.BoolOp):
+        return True
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.Not):
+        return True
+    if isinstance(node, ast.IfExp):
+        return _boolean(node.body) and _boolean(node.orelse)
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+        if node.func.id in ("abs", "minimum", "maximum", "min", "max"):
+            return all(_boolean(a) for a in node.args)
+        if node.func.id == "where":
+            return _boolean(node.args[1]) and _boolean(node.args[2])
+    return False
 
-    def emit(node: ast.AST) -> None:
+
+class _Program:
+    """The postfix code and constants of a checked expression tree."""
+
+    def __init__(self, space: tuple[str, ...], scalars: Mapping[str, float]) -> None:
+        self.space, self.scalars = space, scalars
+        self.code: list[tuple[int, int]] = []
+        self.consts: list[float] = []
+
+    def push_const(self, value: float) -> None:
+        from grainflow.kernels import program as P
+
+        self.code.append((P.PUSH_C, len(self.consts)))
+        self.consts.append(float(value))
+
+    def spatial(self, node: ast.AST) -> bool:
+        return any(isinstance(n, ast.Name) and n.id in self.space for n in ast.walk(node))
+
+    def emit(self, node: ast.AST) -> None:
+        from grainflow.kernels import program as P
+
+        code = self.code
         if isinstance(node, ast.Constant):
-            push_const(float(node.value))  # type: ignore[arg-type]  # numbers only
+            self.push_const(float(node.value))  # type: ignore[arg-type]  # numbers only
         elif isinstance(node, ast.Name):
-            if node.id in space:
-                code.append((P.PUSH_X if node.id == space[0] else P.PUSH_Y, 0))
+            if node.id in self.space:
+                code.append((P.PUSH_X if node.id == self.space[0] else P.PUSH_Y, 0))
             elif node.id == "t":
                 code.append((P.PUSH_T, 0))
             else:
-                push_const(scalars[node.id] if node.id in scalars else CONSTANTS[node.id])
+                self.push_const(self.scalars[node.id] if node.id in self.scalars
+                                else CONSTANTS[node.id])
         elif isinstance(node, ast.BinOp):
-            if isinstance(node.op, ast.Pow) and (boolean(node.left) or boolean(node.right)):
+            if isinstance(node.op, ast.Pow) and (_boolean(node.left) or _boolean(node.right)):
                 raise _Refuse
-            emit(node.left)
-            emit(node.right)
+            self.emit(node.left)
+            self.emit(node.right)
             op = P.BINARY[type(node.op).__name__]
-            if op == P.POW and not (spatial(node.left) and not spatial(node.right)):
+            if op == P.POW and not (self.spatial(node.left) and not self.spatial(node.right)):
                 op = P.POW_PLAIN  # NumPy's scalar fast paths apply to an array base only
             code.append((op, 0))
         elif isinstance(node, ast.UnaryOp):
-            emit(node.operand)
+            self.emit(node.operand)
             code.append((P.UNARY[type(node.op).__name__], 0))
         elif isinstance(node, ast.Compare):
             left = node.left
             for i, (cmp, right) in enumerate(zip(node.ops, node.comparators, strict=True)):
-                emit(left)
-                emit(right)
+                self.emit(left)
+                self.emit(right)
                 code.append((P.COMPARE[type(cmp).__name__], 0))
                 if i:
                     code.append((P.AND, 0))
                 left = right
         elif isinstance(node, ast.BoolOp):
-            emit(node.values[0])
+            self.emit(node.values[0])
             for value in node.values[1:]:
-                emit(value)
+                self.emit(value)
                 code.append((P.AND if isinstance(node.op, ast.And) else P.OR, 0))
         elif isinstance(node, ast.IfExp):
-            emit(node.test)
-            emit(node.body)
-            emit(node.orelse)
+            for part in (node.test, node.body, node.orelse):
+                self.emit(part)
             code.append((P.WHERE, 0))
         elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
-            name = node.func.id
-            if name in _HALF_ON_BOOL and any(boolean(a) for a in node.args):
-                raise _Refuse
-            op = P.CALLS[name]
-            if op in (P.MINIMUM, P.MAXIMUM):
-                emit(node.args[0])
-                for arg in node.args[1:]:
-                    emit(arg)
-                    code.append((op, 0))
-                return
-            for arg in node.args:
-                emit(arg)
-            code.append((op, 0))
+            self.call(node, node.func.id)
         else:  # parse() admits nothing else
             raise AssertionError(f"unchecked node {type(node).__name__}")
 
-    try:
-        emit(tree.body)
-    except _Refuse:
-        return None
-    prog = np.array(code, dtype=np.int64).reshape(-1, 2)
-    return prog, np.array(consts, dtype=np.float64)
+    def call(self, node: ast.Call, name: str) -> None:
+        from grainflow.kernels import program as P
+
+        if name in _HALF_ON_BOOL and any(_boolean(a) for a in node.args):
+            raise _Refuse
+        op = P.CALLS[name]
+        if op in (P.MINIMUM, P.MAXIMUM):  # folded pairwise, as NumPy reduces them
+            self.emit(node.args[0])
+            for arg in node.args[1:]:
+                self.emit(arg)
+                self.code.append((op, 0))
+            return
+        for arg in node.args:
+            self.emit(arg)
+        self.code.append((op, 0))
