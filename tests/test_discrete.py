@@ -300,3 +300,33 @@ def test_paper_variant_is_the_literal_paper_equations_bit_for_bit(rng, beta) -> 
     assert differ.tolist() == [30]  # the bottom of the cavity, x = 0.5
     assert np.abs(np.diff(u_lit)).max() / grid.dx > 2 * params.alpha
     assert np.abs(np.diff(u_out)).max() / grid.dx <= params.alpha * (1 + 1e-9)
+
+
+def test_the_intermediate_rolling_layer_is_never_negative(rng) -> None:
+    """A node that converts its whole rolling layer leaves no -ulp(u) of it by round-off
+    (a negative v* next to an edge made a negative outflow, and the run stopped)."""
+    from grainflow.kernels import discrete1d
+
+    n = 400
+    dx, alpha, gamma, dt = 1.0 / n, 1.0, 1.0, 1e-4
+    for _ in range(20):
+        u = np.repeat(rng.random(n // 4 + 1), 4)[: n + 1] * rng.random()  # flats: full conversion
+        u[0] = u[-1] = 0.0
+        v = rng.random(n + 1) * 10.0 ** rng.uniform(-14, -6)
+        v[0] = v[-1] = 0.0
+        u_new, vs = np.empty_like(u), np.empty_like(u)
+        discrete1d.deposit(u, v, dt, dx, alpha, gamma, 1e-9 * alpha * dx, u_new, vs)
+        assert vs.min() >= 0.0
+
+
+def test_conveyor_with_a_fast_rolling_layer_runs_through() -> None:
+    """The paper's variant on ``conveyor`` with beta = 4 at n = 400: once stopped at t = 2.555
+    (a round-off negative v* beside the edge read as a failed step)."""
+    from grainflow.examples import example_path
+    from grainflow.scenarios import Scenario
+
+    sc = Scenario.from_toml(example_path("conveyor")).with_overrides(
+        {"model.name": "discrete", "model.beta": 4.0, "grid.n": 400, "run.t_end": 2.75})
+    ds = simulate(sc)
+    assert float(ds["time"][-1]) == 2.75
+    assert float(ds["v"].min()) >= 0.0

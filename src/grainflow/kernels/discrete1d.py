@@ -76,7 +76,8 @@ def deposit(
             cap = min(u[i - 1], u[i + 1]) + alpha * dx - u[i]
             du = min(v[i], max(cap, 0.0))
         u_new[i] = u[i] + du
-        vs[i] = v[i] - (u_new[i] - u[i])  # v* as (4.2) defines it
+        # v* as (4.2) defines it; a full conversion can leave -ulp(u) by round-off: none
+        vs[i] = max(v[i] - (u_new[i] - u[i]), 0.0)
 
 
 @njit(cache=True)

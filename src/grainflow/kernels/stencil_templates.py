@@ -217,7 +217,7 @@ def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
             else:
                 du = min(vi, max(ceiling - c, 0.0))
             u_new[k, i] = c + du
-            vs[k, i] = vi - (u_new[k, i] - c)
+            vs[k, i] = max(vi - (u_new[k, i] - c), 0.0)  # no -ulp(u) left by round-off
 
 
 @njit(cache=True, parallel=True)

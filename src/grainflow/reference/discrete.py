@@ -31,7 +31,7 @@ def reference_deposit(
     du = np.where(drop > eps, p.gamma * dt * (p.alpha - slope) * vi, np.minimum(vi, cap))
     u_new, vs = u.copy(), np.zeros_like(v)
     u_new[1:-1] += du
-    vs[1:-1] = vi - (u_new[1:-1] - ui)
+    vs[1:-1] = np.maximum(vi - (u_new[1:-1] - ui), 0.0)  # no -ulp(u) from round-off
     return u_new, vs
 
 
@@ -206,7 +206,7 @@ def reference_step_stencil(
     du = np.where(top > eps, p.gamma * dt * (p.alpha - slope) * v,
                   np.minimum(v, np.maximum(ceiling - u, 0.0)))
     u_new = np.where(act, u + du, u)
-    vs = np.where(act, v - (u_new - u), 0.0)
+    vs = np.where(act, np.maximum(v - (u_new - u), 0.0), 0.0)
     g = np.stack([np.where(opn[d], (u_new - shifted(u_new, dks[d], dis[d])) / hs[d], -np.inf)
                   for d in range(st.count)])
     top = g.max(axis=0)
