@@ -244,6 +244,8 @@ def literal_step(u: np.ndarray, v: np.ndarray, dt: float, dx: float, p: Params
             u1[i] = u[i] + g * dt * (r_m * (a - abs(ux_m)) + (1 - r_m) * (a - abs(ux_p))) * v[i]
     vs = np.zeros_like(v)
     vs[1:-1] = v[1:-1] - (u1[1:-1] - u[1:-1])  # v*_i = v_i - (u_i^{j+1} - u_i^j)
+    # change 3 of docs/models.md: a full conversion leaves no -ulp(u) of v* by round-off
+    vs = np.maximum(vs, 0.0)
 
     def r_toward(j: int, left: bool) -> float:  # r_{j,j+1,-} (left) or r_{j,j+1,+} of node j
         if j <= 0 or j >= n:
