@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from conftest import random_grid
 from conftest import random_state_2d as random_state
-from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
+from grainflow.grids import ACTIVE, WALL, Grid2D
 from grainflow.kernels import checks, stencil_codegen
 from grainflow.kernels.stencil import DIRECTIONS, open_directions, stencil
 from grainflow.models.base import Params
@@ -197,30 +197,3 @@ def test_stencil_step_keeps_section_5_and_the_ledger(cls, count, seed) -> None:
     if cls.conservative:
         change = grid.integrate(u1 + v1) - grid.integrate(u + v)
         assert change == pytest.approx(-outflow, abs=1e-15 * max(1.0, grid.integrate(v)))
-
-
-@pytest.mark.parametrize("shape", [(5, 7), (13, 9), (40, 33)])
-@pytest.mark.parametrize("bands", [1, 2, 3, 7, 16])
-def test_one_pass_rate_equals_the_two_pass_rate(shape, bands, rng) -> None:
-    """The loop's one-pass rate estimate (rings of rows in bands) gives the two-pass rate
-    bit for bit, on tables with walls and sinks, for any number of bands."""
-    from grainflow.kernels import rates
-
-    ny, nx = shape
-    kinds = np.full(shape, ACTIVE, np.int8)
-    kinds[rng.random(shape) < 0.05] = WALL
-    kinds[0, :] = kinds[-1, :] = kinds[:, 0] = kinds[:, -1] = SINK
-    u = rng.random(shape) * 0.02 * (rng.random(shape) > 0.3)
-    v = rng.random(shape) * 0.01 * (rng.random(shape) < 0.5)
-    dx, alpha, gamma, dt = 0.01, 1.0, 2.0, 0.003
-    eps = 1e-9 * alpha * dx
-    ua, ub, rows = np.zeros(shape), np.zeros(shape), np.zeros(ny)
-    rates.estimates_2d(u, v, kinds, dt, dx, alpha, gamma, eps, ua, ub)
-    two_pass = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
-    rings = (np.zeros((bands, rates.EST_RING, nx)), np.zeros((bands, rates.EST_RING, nx)),
-             np.zeros((bands, rates.MASK_RING, nx), np.uint8),
-             np.zeros((bands, rates.MASK_RING, nx), np.uint8))
-    rows_one = np.zeros(ny)
-    one_pass = rates.rate_paper_2d_banded(u, v, kinds, dt, dx, alpha, gamma, *rings, rows_one)
-    assert one_pass == two_pass
-    np.testing.assert_array_equal(rows_one, rows)

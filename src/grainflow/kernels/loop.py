@@ -70,7 +70,7 @@ FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     CONSERVATIVE_1D: ("discrete-conservative, 1-D", ("dx", "alpha", "beta", "gamma"),
                       ("vs", "q_left", "q_right")),
     PAPER_2D: ("discrete, 2-D, 4 directions", ("dx", "alpha", "beta", "gamma", "worst"),
-               ("kinds", "vs", "rows", "mask", "est_a", "est_b", "marks_a", "marks_b")),
+               ("kinds", "vs", "ua", "ub", "rows", "mask")),
     **{code: (f"discrete, 2-D, {d} directions", ("dx", "alpha", "beta", "gamma", "worst"),
               ("kinds", "opn", "vs", "ua", "ub", "rows", "mask_a", "share_a", "mask_b",
                "share_b"))
@@ -228,7 +228,7 @@ def _entry(code: int) -> Any:
                 elif code == HK_2D or code == MODIFIED_2D:
                     vmax = discrete2d.field_max(v, ws[3])
                 elif code == PAPER_2D:
-                    vmax = discrete2d.field_max(v, ws[2])
+                    vmax = discrete2d.field_max(v, ws[4])
                 else:
                     vmax = discrete2d.field_max(v, ws[5] if code == PAPER_8 or code == PAPER_16
                                                 else ws[4])
@@ -254,9 +254,9 @@ def _entry(code: int) -> Any:
                         discrete1d.deposit(u, v, dt, dx, alpha, prm[3], eps, ub, vs)
                         rate = rates.rate_paper_1d(ua, ub, v, dx, alpha)
                     elif code == PAPER_2D:
-                        kinds, vs, rows, _mask, ea, eb, qa, qb = ws
-                        rate = rates.rate_paper_2d_banded(u, v, kinds, dt, dx, alpha, prm[3],
-                                                          ea, eb, qa, qb, rows)
+                        kinds, vs, ua, ub, rows, _mask = ws
+                        rates.estimates_2d(u, v, kinds, dt, dx, alpha, prm[3], eps, ua, ub)
+                        rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
                     elif code == PAPER_8:
                         kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
                         S8.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
@@ -293,8 +293,8 @@ def _entry(code: int) -> Any:
                                                        bound, u_new, v_new, ws[0], ws[1], ws[2])
                 elif code == PAPER_2D:  # its check is made in the same pass
                     out = discrete2d.step_paper_checked(u, v, f, ws[0], dt, dx, alpha, beta,
-                                                        gamma, u_new, v_new, ws[1], ws[2],
-                                                        ws[3], max_bound, tol, enforce, info)
+                                                        gamma, u_new, v_new, ws[1], ws[4],
+                                                        ws[5], max_bound, tol, enforce, info)
                 elif code == PAPER_8:
                     out = S8.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7])

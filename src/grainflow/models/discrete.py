@@ -30,11 +30,10 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import numba
 import numpy as np
 
 from grainflow.grids import Grid
-from grainflow.kernels import discrete1d, discrete2d, loop, rates, stencil_codegen
+from grainflow.kernels import discrete1d, discrete2d, loop, stencil_codegen
 from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, Params
 from grainflow.models.discrete_bounds import discrete_stable_step
@@ -72,13 +71,6 @@ class PaperDiscrete:
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows,
                          *marks)
 
-    def _rings(self) -> tuple[np.ndarray, ...]:
-        """Rings of rows for the loop's one-pass rate estimate, one band per thread."""
-        bands, nx = max(numba.get_num_threads(), 1), self.grid.shape[-1]
-        return (np.zeros((bands, rates.EST_RING, nx)), np.zeros((bands, rates.EST_RING, nx)),
-                np.zeros((bands, rates.MASK_RING, nx), np.uint8),
-                np.zeros((bands, rates.MASK_RING, nx), np.uint8))
-
     def loop_family(self) -> tuple[int, tuple[float, ...], tuple[np.ndarray, ...]]:
         """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
         p, dx = self.params, self.grid.dx
@@ -88,7 +80,7 @@ class PaperDiscrete:
         worst = float((1.0 / self.stencil.h).sum())
         if self.stencil.count == 4:
             return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0),
-                    (self._kinds, self._vs, self._rows, self._mask, *self._rings()))
+                    (self._kinds, self._vs, ua, ub, self._rows, self._mask))
         code = loop.PAPER_8 if self.stencil.count == 8 else loop.PAPER_16
         return (code, (dx, p.alpha, p.beta, p.gamma, worst),
                 (self._kinds, self.open_directions, self._vs, ua, ub, self._rows, *marks))
