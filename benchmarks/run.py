@@ -25,7 +25,7 @@ Sections:
              ``c_reference/step2d.c`` (built here with the system compiler, ``-O3``, and with
              ``-fopenmp`` for more threads) and a plain NumPy version, at each size and thread
              count; memory; time per cell-update across sizes.
-``whole``    ``simulate()`` end to end on a 1023^2 pile (one thread and more): both discrete
+``whole``    ``simulate()`` end to end on a 1024^2 pile (one thread and more): both discrete
              variants with 4 and 16 directions, ``hk`` and ``modified``, each with two saved
              frames written to netCDF, interleaved with the fused C loop (the 4-direction
              step); the 1-D models on N = 1024, and ``hk`` with a source that depends on
@@ -746,7 +746,9 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
 
 
 def section_whole(args: argparse.Namespace) -> list[Row]:
-    n = min(args.sizes) if args.quick else 1023
+    # 1024 intervals: at 1023 (rows of 1024 nodes) the C loop loses half its speed to cache
+    # aliasing between neighbouring rows, and the ratios would flatter grainflow
+    n = min(args.sizes) if args.quick else (args.whole_n or 1024)
     return run_worker(["--worker", "whole", "--n", str(n), "--threads",
                        ",".join(map(str, args.threads)), "--repeats", str(args.repeats),
                        f"--cflags={args.cflags}"])
@@ -1034,6 +1036,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cflags", default="-O3", help="flags of the C loop (default -O3)")
     parser.add_argument("--quick", action="store_true", help="small sizes, 2 repeats")
     parser.add_argument("--json", type=Path, help="also write the rows to this JSON file")
+    parser.add_argument("--whole-n", type=int, default=None,
+                        help="intervals per side of the whole section's 2-D runs (1024)")
     parser.add_argument("--readme", action="store_true",
                         help="also print the rows as the README's Markdown table")
     parser.add_argument("--worker", help=argparse.SUPPRESS)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from grainflow.kernels.constants import WALL
+from grainflow.kernels.constants import TIE_RTOL, WALL
 
 __all__ = [
     "MAX_HEIGHT",
@@ -95,7 +95,7 @@ def check_1d(
     bad |= bool(enforce & ENFORCE_NONNEG) and low < -tol
     bad |= bool(enforce & ENFORCE_MONOTONE) and drop > 0.0
     bad |= bool(enforce & ENFORCE_MAX) and top > max_bound + tol
-    bad |= bool(enforce & ENFORCE_SLOPE) and step > alpha * (1.0 + 1e-9) * dx + tol
+    bad |= bool(enforce & ENFORCE_SLOPE) and step > alpha * (1.0 + TIE_RTOL) * dx + tol
     if not bad:
         return OK
     return _locate_1d(u, u_new, v_new, dx, alpha, max_bound, tol, enforce, info)
@@ -114,7 +114,7 @@ def _locate_1d(
     info: np.ndarray,
 ) -> int:
     """The first node of a failed 1-D step and what it breaks, into ``info[0:2]``."""
-    slope_bound = alpha * (1.0 + 1e-9) * dx
+    slope_bound = alpha * (1.0 + TIE_RTOL) * dx
     for i in range(u.shape[0]):
         un = u_new[i]
         vn = v_new[i]
@@ -188,7 +188,7 @@ def check_2d_kernel(
     """:func:`check_2d` with the table's node kinds given (2 = wall)."""
     ny, nx = u.shape
     size = ny * nx
-    slope_bound = alpha * (1.0 + 1e-9) * dx
+    slope_bound = alpha * (1.0 + TIE_RTOL) * dx
     du_max = 0.0
     dv_max = 0.0
     top = 0.0

@@ -2,7 +2,7 @@
 
 Each model is written once, as a function of one node and its two neighbours (``_hk_node``,
 ``_modified_node``, ``_bcre_node``); its tendency kernel (:data:`TENDENCY`) loops it over the
-interior, and :func:`ssp_stage` fuses it with one stage of the explicit SSP Runge-Kutta schemes
+interior, and :func:`fused_stage` fuses it with one stage of the explicit SSP Runge-Kutta schemes
 that advance these models (the stepper's compiled loop, :mod:`grainflow.kernels.loop`, calls
 it). A model is named by its code (:data:`HK`, :data:`MODIFIED`, :data:`BCRE`) and one transport
 coefficient ``coef``: ``beta`` for HK and the modified model, the grain speed ``s`` for BCRE.
@@ -35,12 +35,11 @@ __all__ = [
     "MODIFIED",
     "TENDENCY",
     "bcre_tendency",
+    "fused_stage",
     "hk_tendency",
     "modified_tendency",
-    "ssp_stage",
     "stable_step",
     "step_bound",
-    "transport_rate",
 ]
 
 #: Model codes of the compiled kernels.
@@ -159,7 +158,7 @@ def _tendency(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float
 
 
 @njit(cache=True)
-def ssp_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray,
+def fused_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray,
               cu: np.ndarray, cv: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
               gamma: float, u_out: np.ndarray, v_out: np.ndarray) -> float:
     """One SSP stage ``y_out = a*y0 + b*(y + dt*L(y))`` with ``L`` the model's tendency at ``y``.
@@ -252,28 +251,6 @@ def _drain_rate(ul: float, ui: float, ur: float, sign: float, c: float, gi: floa
 
 
 @njit(cache=True)
-def transport_rate(u: np.ndarray, dx: float, alpha: float, gamma: float, beta: float,
-                   downhill: bool) -> float:
-    """Largest ``beta*(sum of drops)/dx^2 + gamma*max(alpha - |u_x|, 0)`` over interior nodes.
-
-    ``downhill`` sums the drops toward lower neighbours (what leaves node ``i`` in the flux
-    form of HK); otherwise the rises toward higher neighbours (the upwind weights of the
-    modified model), or the drops at a node neither neighbour is higher than (what leaves a
-    peak). Forward Euler keeps ``v >= 0`` (and, for the modified model, is a convex
-    combination) for ``dt <= 1/rate``.
-    """
-    n = u.shape[0] - 1
-    c, gi, ga = beta / (dx * dx), gamma / dx, gamma * alpha
-    sign = 1.0 if downhill else -1.0
-    eps = TIE_RTOL * alpha * dx
-    worst = 0.0
-    for i in range(1, n):
-        rate = _drain_rate(u[i - 1], u[i], u[i + 1], sign, c, gi, ga, eps)
-        worst = rate if rate > worst else worst
-    return worst
-
-
-@njit(cache=True)
 def step_bound(rate: float, vmax: float, dx: float, gamma: float) -> float:
     """``min(1/rate, dx/(gamma*vmax))``, each bound only where it binds (``inf`` if neither).
 
@@ -310,8 +287,11 @@ def drain_rate(model: int, u: np.ndarray, dx: float, alpha: float, coef: float, 
                scratch: np.ndarray) -> float:
     """The largest rate at which one forward Euler stage drains a node's rolling layer.
 
-    The drain rate of :func:`transport_rate` (HK: drops, modified: rises; BCRE: the constant
-    ``s/dx + gamma*alpha``), for a finite state. ``scratch`` holds one more element than
+    The largest ``beta*(sum of drops)/dx^2 + gamma*max(alpha - |u_x|, 0)`` over the interior
+    nodes (HK: the drops toward lower neighbours, what leaves a node in the flux form; modified:
+    the rises toward higher neighbours, its upwind weights, or the drops at a peak; BCRE: the
+    constant ``s/dx + gamma*alpha``), for a finite state; forward Euler keeps ``v >= 0`` for
+    ``dt <= 1/rate``. ``scratch`` holds one more element than
     ``u``: the rate of each node, and a slot.
     """
     n = u.shape[0] - 1

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from grainflow.kernels.constants import TIE_RTOL
+
 __all__ = [
     "LIMITER_SWEEPS", "deposit", "deposit_rate", "edge_loss", "share", "step_conservative",
     "step_paper",
@@ -135,7 +137,7 @@ def step_paper(
     (:func:`edge_loss`).
     """
     n = u.shape[0] - 1
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     deposit(u, v, dt, dx, alpha, gamma, eps, u_new, vs)
     c = dt * beta / (dx * dx)
     for i in range(1, n):
@@ -207,7 +209,7 @@ def step_conservative(
     deterministic. Returns the outflow, or ``-1.0`` if the limiter did not settle.
     """
     n = u.shape[0] - 1
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     deposit_rate(u, v, dt, dx, alpha, gamma, eps, u_new, vs)
     c = dt * beta / (dx * dx)
     cap = alpha * dx

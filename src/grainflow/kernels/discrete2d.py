@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels import checks
-from grainflow.kernels.constants import ACTIVE, SINK, WALL
+from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 
 __all__ = [
     "deposit",
@@ -244,7 +244,7 @@ def step_paper(
     coefficients of the new standing layer (:func:`share_masks`).
     """
     ny, nx = u.shape
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
     share_masks(u_new, kinds, eps, mask)
     c = dt * beta / (dx * dx)
@@ -274,11 +274,11 @@ def step_paper_checked(
     fills it."""
     ny, nx = u.shape
     size = ny * nx
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
     share_masks(u_new, kinds, eps, mask)
     c = dt * beta / (dx * dx)
-    slope_bound = alpha * (1.0 + 1e-9) * dx
+    slope_bound = alpha * (1.0 + TIE_RTOL) * dx
     du_max = 0.0
     dv_max = 0.0
     top = 0.0

@@ -1,6 +1,6 @@
 """The stepper's accept/reject loop, compiled: one loop for every model.
 
-:func:`grainflow.stepping.evolve` hands whole stretches of steps — up to the next saved time, a
+:func:`grainflow.run.stepping.evolve` hands whole stretches of steps — up to the next saved time, a
 step budget, or the static state — to :data:`ADVANCE`, the loop compiled for the model's family
 (its ``code``): numba compiles the loop once per family, with the branches of the other families
 pruned, so a run compiles only the kernels of its own model. Python runs only between the
@@ -49,6 +49,7 @@ from grainflow.kernels import (
     stages,
     stencil_codegen,
 )
+from grainflow.kernels.constants import TIE_RTOL
 
 __all__ = ["ADVANCE", "FAILED", "FAMILIES", "LIMIT", "LIMITER_FAILED", "NONFINITE", "REACHED",
            "SOURCE", "STALLED", "STATIC", "control", "no_program"]
@@ -150,7 +151,7 @@ def _line_step(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: floa
         last = (count - 1 - k) % 2 == 0  # the outputs alternate, the last into u_new
         ou = u_new if last else u_mid
         ov = v_new if last else v_mid
-        rate = continuum1d.ssp_stage(model, a, b, dt, u, v, cu, cv, f, dx, alpha, coef, gamma,
+        rate = continuum1d.fused_stage(model, a, b, dt, u, v, cu, cv, f, dx, alpha, coef, gamma,
                                      ou, ov)
         outflow = b * (outflow + dt * rate)
         cu, cv = ou, ov
@@ -247,7 +248,7 @@ def _entry(code: int) -> Any:
                     worst = prm[4]
                 dt, worst_dt, final = _discrete_bound(vmax, dx, alpha, prm[2], prm[3], worst)
                 if not final:
-                    eps = 1e-9 * alpha * dx
+                    eps = TIE_RTOL * alpha * dx
                     if code == PAPER_1D:
                         vs, ua, ub = ws
                         discrete1d.deposit(u, v, 0.0, dx, alpha, prm[3], eps, ua, vs)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from grainflow.kernels.constants import TIE_RTOL
 from grainflow.kernels.discrete1d import share
 from grainflow.kernels.discrete2d import ACTIVE, WALL, _drops, shares
 
@@ -55,7 +56,7 @@ def rate_paper_1d(
 ) -> float:
     """Largest ``S_i`` (height units) of the paper variant, 1-D."""
     n = ua.shape[0] - 1
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     cap = alpha * dx
     top = 0.0
     for i in range(1, n):
@@ -140,7 +141,7 @@ def rate_paper_2d(
     ``rows`` (length ``ny``) is scratch for the per-row maxima.
     """
     ny, nx = ua.shape
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     cap = alpha * dx
     for k in prange(ny):
         top = 0.0

@@ -1,6 +1,6 @@
 """Compiled stage of the explicit SSP Runge-Kutta schemes that advance the continuum models.
 
-One stage of a scheme in Shu-Osher form (:data:`grainflow.stepping.SCHEMES`) is
+One stage of a scheme in Shu-Osher form (:data:`grainflow.models.continuum.SCHEMES`) is
 ``y_k = a*y_0 + b*(y_{k-1} + dt*L(y_{k-1}))``, for both layers at once, in one pass over flat
 views of the arrays. The output may be the same array as the previous stage.
 """

@@ -43,6 +43,7 @@ from grainflow.kernels.checks import (
 )
 
 ACTIVE, SINK = {active}, {sink}
+TIE_RTOL = {tie!r}
 LIMITER_SWEEPS = {sweeps}
 '''
 
@@ -95,9 +96,10 @@ def expand(template: str, count: int) -> str:
 def module_source(count: int) -> str:
     """The source of the kernels of the stencil of ``count`` directions."""
     from grainflow.kernels import stencil_templates as t
-    from grainflow.kernels.constants import ACTIVE, SINK
+    from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL
 
-    head = _HEADER.format(count=count, active=ACTIVE, sink=SINK, sweeps=t.LIMITER_SWEEPS)
+    head = _HEADER.format(count=count, active=ACTIVE, sink=SINK, sweeps=t.LIMITER_SWEEPS,
+                         tie=TIE_RTOL)
     return head + "\n\n" + "\n\n".join(expand(body, count) for body in t.TEMPLATES)
 
 

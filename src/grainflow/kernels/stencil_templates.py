@@ -87,7 +87,7 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
     """One step of the mass-conserving variant; the outflow, or -1.0 if the limiter fails."""
     ny, nx = u.shape
     half = edges.shape[0]
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs)
     c = dt * beta / (dx * dx)
     cap = alpha * dx
@@ -225,7 +225,7 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
                mask, share):
     """One step of (8.1)-(8.2), advective form; returns the outflow."""
     ny, nx = u.shape
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs)
     shares(u_new, kinds, opn, eps, mask, share)
     c = dt * beta / (dx * dx)
@@ -280,7 +280,7 @@ def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, 
     """Largest sum_d r_d*min(rise_d, alpha*h_d*dx)/h_d**2 over the nodes where matter rolls,
     on the two estimates of the new standing layer."""
     ny, nx = ua.shape
-    eps = 1e-9 * alpha * dx
+    eps = TIE_RTOL * alpha * dx
     shares(ua, kinds, opn, eps, mask_a, share_a)
     shares(ub, kinds, opn, eps, mask_b, share_b)
     for k in prange(ny):
@@ -335,7 +335,7 @@ def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, 
     """The stepper's check of a tentative step, the slope bound along every direction."""
     ny, nx = u.shape
     size = ny * nx
-    slope_bound = alpha * (1.0 + 1e-9) * dx
+    slope_bound = alpha * (1.0 + TIE_RTOL) * dx
     du_max = 0.0
     dv_max = 0.0
     top = 0.0
