@@ -673,9 +673,10 @@ WHOLE_RUNS: tuple[tuple[str, int | None], ...] = (
 
 #: The 1-D runs of the ``whole`` section: ``(model, source)``; a source that depends on ``t``
 #: runs in the compiled loop too.
+#: A source everywhere keeps the rolling layer alive, so every step does the same work.
 WHOLE_RUNS_1D: tuple[tuple[str, str], ...] = (
-    ("discrete", "0"), ("discrete-conservative", "0"), ("hk", "0"), ("modified", "0"),
-    ("hk", "0.5*(x > 0.45)*(x < 0.55)*(1 + sin(t))"))
+    ("discrete", "0.5"), ("discrete-conservative", "0.5"), ("hk", "0.5"), ("modified", "0.5"),
+    ("hk", "0.5*(1 + sin(t))"), ("discrete-conservative", "0.5*(1 + sin(t))"))
 
 
 def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[Row]:
@@ -709,7 +710,7 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
         for model, source in WHOLE_RUNS_1D:  # 1-D, one thread: 1025 nodes
             sc8 = pile_1d(8, model, max_steps=3, source=source)
             simulate(sc8)
-            label = f"{model}, 1-D" + (f", f = {source}" if source != "0" else "")
+            label = f"{model}, 1-D, f = {source}"
 
             def run1(count: int, model: str = model, source: str = source,
                      key: str = f"{label}@1") -> None:

@@ -44,7 +44,7 @@ def run_program(text: str, t: float) -> tuple[bool, np.ndarray]:
     assert compiled is not None
     prog, consts = compiled
     out = np.zeros(X.shape)
-    stack = np.zeros((3, P.stack_depth(prog), X1.size))
+    stack = P.workspace(prog, X1.size, 3)
     return P.evaluate(prog, consts, X1, Y1, t, out, stack), out
 
 
@@ -115,8 +115,7 @@ def test_random_expressions_equal_numpy_and_use_only_whitelisted_ops(text: str, 
     pushes = prog[prog[:, 0] == P.PUSH_C, 1]
     assert pushes.size == 0 or (pushes.min() >= 0 and pushes.max() < consts.size)
     out = np.zeros(X.shape)
-    fine = P.evaluate(prog, consts, X1, Y1, t, out,
-                      np.zeros((2, P.stack_depth(prog), X1.size)))
+    fine = P.evaluate(prog, consts, X1, Y1, t, out, P.workspace(prog, X1.size, 2))
     if fine:
         np.testing.assert_array_equal(out, want)
     else:  # flagged: a negative value somewhere

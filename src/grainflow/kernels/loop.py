@@ -391,7 +391,7 @@ def _entry(code: int) -> Any:
 def no_program() -> tuple[np.ndarray, ...]:
     """The ``src`` of a run whose ``f`` is given: an empty program."""
     return (np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(1), np.zeros(1),
-            np.zeros((1, 1, 1)))
+            np.zeros((1, 3, 1)))
 
 
 @njit(cache=True, inline="always")

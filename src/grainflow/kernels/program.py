@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["ARITY", "BINARY", "CALLS", "COMPARE", "OPS", "evaluate", "stack_depth"]
+__all__ = ["ARITY", "BINARY", "CALLS", "COMPARE", "OPS", "evaluate", "stack_depth", "workspace"]
 
 # the instructions: pushes, then operations on the top of the stack
 PUSH_X, PUSH_Y, PUSH_T, PUSH_C = 1, 2, 3, 4
@@ -201,10 +201,23 @@ def _binary(op: int, a: float, b: float) -> float:
 
 
 @njit(cache=True)
+def _fill(row: np.ndarray, value: float, nx: int) -> None:
+    for i in range(nx):
+        row[i] = value
+
+
+@njit(cache=True)
 def _row(prog: np.ndarray, consts: np.ndarray, xs: np.ndarray, y: float, t: float,
          out: np.ndarray, stack: np.ndarray) -> bool:
-    """One row of the table: ``out[i] = f(xs[i], y, t)``; ``False`` if a value is flagged."""
+    """One row of the table: ``out[i] = f(xs[i], y, t)``; ``False`` if a value is flagged.
+
+    A value that is the same along the row (made of ``y``, ``t`` and constants) stays one
+    number on the stack (``stack[depth]`` flags it, ``stack[depth + 1]`` holds it) until it
+    meets a row: the same operations, on fewer values.
+    """
     nx = xs.shape[0]
+    depth = stack.shape[0] - 2
+    flag, scal = stack[depth], stack[depth + 1]
     sp = 0
     for pc in range(prog.shape[0]):
         op = prog[pc, 0]
@@ -212,43 +225,95 @@ def _row(prog: np.ndarray, consts: np.ndarray, xs: np.ndarray, y: float, t: floa
             s = stack[sp]
             for i in range(nx):
                 s[i] = xs[i]
+            flag[sp] = 0.0
             sp += 1
-        elif op == PUSH_Y or op == PUSH_T or op == PUSH_C:
-            c = y if op == PUSH_Y else (t if op == PUSH_T else consts[prog[pc, 1]])
-            s = stack[sp]
-            for i in range(nx):
-                s[i] = c
+            continue
+        if op == PUSH_Y or op == PUSH_T or op == PUSH_C:
+            scal[sp] = y if op == PUSH_Y else (t if op == PUSH_T else consts[prog[pc, 1]])
+            flag[sp] = 1.0
             sp += 1
-        elif op == WHERE or op == CLIP:
-            a, b, c3 = stack[sp - 3], stack[sp - 2], stack[sp - 1]
-            if op == WHERE:
-                for i in range(nx):
-                    a[i] = b[i] if a[i] != 0.0 else c3[i]
-            else:  # NumPy's clip: minimum(maximum(a, lo), hi)
-                for i in range(nx):
-                    lo = a[i] if a[i] >= b[i] else b[i]
-                    a[i] = lo if lo <= c3[i] else c3[i]
+            continue
+        if op == WHERE or op == CLIP:
+            ka, kb, kc = sp - 3, sp - 2, sp - 1
+            if flag[ka] != 0.0 and flag[kb] != 0.0 and flag[kc] != 0.0:
+                a0, b0, c0 = scal[ka], scal[kb], scal[kc]
+                if op == WHERE:
+                    r = b0 if a0 != 0.0 else c0
+                else:
+                    lo = a0 if a0 >= b0 else b0
+                    r = lo if lo <= c0 else c0
+                scal[ka] = r
+                ok = math.isfinite(r)
+            else:
+                for q in (ka, kb, kc):
+                    if flag[q] != 0.0:
+                        _fill(stack[q], scal[q], nx)
+                a, b, c3 = stack[ka], stack[kb], stack[kc]
+                ok = True
+                if op == WHERE:
+                    for i in range(nx):
+                        a[i] = b[i] if a[i] != 0.0 else c3[i]
+                        ok = ok and math.isfinite(a[i])
+                else:  # NumPy's clip: minimum(maximum(a, lo), hi)
+                    for i in range(nx):
+                        lo = a[i] if a[i] >= b[i] else b[i]
+                        a[i] = lo if lo <= c3[i] else c3[i]
+                        ok = ok and math.isfinite(a[i])
+                flag[ka] = 0.0
             sp -= 2
         elif (op >= 50 and op < 62) or op == NEG or op == POS or op == NOT:
-            a = stack[sp - 1]
-            for i in range(nx):
-                a[i] = _unary(op, a[i])
+            ka = sp - 1
+            if flag[ka] != 0.0:
+                scal[ka] = _unary(op, scal[ka])
+                ok = math.isfinite(scal[ka])
+            else:
+                a = stack[ka]
+                ok = True
+                for i in range(nx):
+                    a[i] = _unary(op, a[i])
+                    ok = ok and math.isfinite(a[i])
         else:
-            a, b = stack[sp - 2], stack[sp - 1]
-            for i in range(nx):
-                a[i] = _binary(op, a[i], b[i])
+            ka, kb = sp - 2, sp - 1
+            ua, ub = flag[ka] != 0.0, flag[kb] != 0.0
+            a, b = stack[ka], stack[kb]
+            ok = True
+            if ua and ub:
+                scal[ka] = _binary(op, scal[ka], scal[kb])
+                ok = math.isfinite(scal[ka])
+            elif ua:
+                sa = scal[ka]
+                for i in range(nx):
+                    a[i] = _binary(op, sa, b[i])
+                    ok = ok and math.isfinite(a[i])
+            elif ub:
+                sb = scal[kb]
+                for i in range(nx):
+                    a[i] = _binary(op, a[i], sb)
+                    ok = ok and math.isfinite(a[i])
+            else:
+                for i in range(nx):
+                    a[i] = _binary(op, a[i], b[i])
+                    ok = ok and math.isfinite(a[i])
+            flag[ka] = 1.0 if (ua and ub) else 0.0
             sp -= 1
-        top = stack[sp - 1]
-        for i in range(nx):
-            if not math.isfinite(top[i]):
-                return False
+        if not ok:
+            return False
+    if flag[0] != 0.0:
+        _fill(out, scal[0], nx)
+        return scal[0] >= 0.0
     top = stack[0]
-    ok = True
+    fine = True
     for i in range(nx):
         out[i] = top[i]
         if top[i] < 0.0:
-            ok = False
-    return ok
+            fine = False
+    return fine
+
+
+def workspace(prog: np.ndarray, nx: int, bands: int = 1) -> np.ndarray:
+    """The ``stack`` of :func:`evaluate` for ``prog`` on rows of ``nx`` nodes."""
+    depth = max(1, stack_depth(prog))
+    return np.zeros((bands, depth + 2, max(nx, depth)))
 
 
 @njit(cache=True, parallel=True)
@@ -256,8 +321,9 @@ def evaluate(prog: np.ndarray, consts: np.ndarray, xs: np.ndarray, ys: np.ndarra
              out: np.ndarray, stack: np.ndarray) -> bool:
     """Run ``prog`` on every node: ``out[k, i] = f(xs[i], ys[k], t)``.
 
-    ``stack`` is ``(bands, depth, nx)``, one stack of rows per band of rows (the bands run in
-    parallel, one band runs serially; the result does not depend on their number). Returns
+    ``stack`` is ``(bands, depth + 2, width)`` (:func:`workspace`), one stack of rows per band
+    of rows (the bands run in parallel, one band runs serially; the result does not depend on
+    their number). Returns
     ``False`` if any value is not finite, at any stage, or the result is negative somewhere.
 
     Notes

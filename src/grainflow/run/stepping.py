@@ -304,9 +304,8 @@ class _Burst:
         self.src = loop.no_program()
         compiled = source.program() if self.timed else None
         if compiled is not None:  # evaluated in the compiled loop, one stack per thread
-            depth = max(1, program.stack_depth(compiled[0]))
             bands = 1 if cells < _PARALLEL_SOURCE_CELLS else max(1, numba.get_num_threads())
-            self.src = (*compiled, np.zeros((bands, depth, state.u.shape[-1])))
+            self.src = (*compiled, program.workspace(compiled[0], state.u.shape[-1], bands))
         # a source evaluated by NumPy is evaluated before every step, by Python
         self.by_python = self.timed and compiled is None
         self.burst = 1 if self.by_python else max(1, min(BURST, _BURST_CELLS // cells))
