@@ -128,6 +128,17 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
 
 
+def cpu_name() -> str:
+    """The processor's model name (Linux), else the machine type."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def grainflow_command() -> list[str]:
     exe = Path(sys.executable).parent / "grainflow"
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "grainflow.cli"]
@@ -1076,7 +1087,7 @@ def main(argv: list[str] | None = None) -> int:
     cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
     header = (f"grainflow {grainflow.__version__}, numba {numba.__version__}, numpy "
               f"{np.__version__}, Python {platform.python_version()}, {os.cpu_count()} cores "
-              f"({platform.processor() or platform.machine()}), load "
+              f"({cpu_name()}), load "
               f"{os.getloadavg()[0]:.2f}, C compiler {cc or 'none'}; "
               f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     print(header)
