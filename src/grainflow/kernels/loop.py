@@ -26,8 +26,9 @@ workspace ``ws`` (a tuple of arrays) and parameters ``prm`` (a tuple of numbers,
 ``[t, dt, steps, rejected, inflow, outflow, static_time, swapped]``. A source that depends on
 time comes as ``src = (prog, consts, xs, ys, stack)``, a program of
 :mod:`grainflow.kernels.program` evaluated into ``f`` at the start of every step (an empty
-program: ``f`` is given; :func:`no_program`); a value it flags stops the loop (``SOURCE``)
-before the step, for the caller to evaluate the source its own way.
+program: ``f`` is given; :func:`no_program`), by the loops of :data:`ADVANCE_SOURCE`; a value
+it flags stops the loop (``SOURCE``) before the step, for the caller to evaluate the source its
+own way.
 """
 
 from __future__ import annotations
@@ -51,8 +52,8 @@ from grainflow.kernels import (
 )
 from grainflow.kernels.constants import TIE_RTOL
 
-__all__ = ["ADVANCE", "FAILED", "FAMILIES", "LIMIT", "LIMITER_FAILED", "NONFINITE", "REACHED",
-           "SOURCE", "STALLED", "STATIC", "control", "no_program"]
+__all__ = ["ADVANCE", "ADVANCE_SOURCE", "FAILED", "FAMILIES", "LIMIT", "LIMITER_FAILED",
+           "NONFINITE", "REACHED", "SOURCE", "STALLED", "STATIC", "control", "no_program"]
 
 #: Why the loop returned.
 REACHED, LIMIT, STATIC, FAILED, STALLED, NONFINITE, SOURCE = 0, 1, 2, 3, 4, 5, 6
@@ -185,8 +186,9 @@ def _plane_step(hk: bool, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float
     return outflow
 
 
-def _entry(code: int) -> Any:
-    """:data:`ADVANCE` of one family (``code`` a constant of the compiled loop)."""
+def _entry(code: int, with_program: int = 0) -> Any:
+    """:data:`ADVANCE` of one family (``code`` a constant of the compiled loop); with
+    ``with_program``, the loop that evaluates a compiled source (:data:`ADVANCE_SOURCE`)."""
 
     @njit(cache=True)
     def advance(u: np.ndarray, v: np.ndarray, u_new: np.ndarray, v_new: np.ndarray,
@@ -210,7 +212,7 @@ def _entry(code: int) -> Any:
             if steps >= step_limit:
                 status = LIMIT
                 break
-            if timed and src[0].shape[0] > 0:  # the source at the start of the step
+            if with_program == 1:  # the source at the start of the step
                 if (code == PAPER_1D or code == CONSERVATIVE_1D or code == HK_1D
                         or code == MODIFIED_1D or code == BCRE_1D):
                     fine = program.evaluate(src[0], src[1], src[2], src[3], t,
@@ -461,3 +463,6 @@ def pairwise_sum(a: np.ndarray, start: int, stop: int) -> float:
 
 #: The compiled loop of each family.
 ADVANCE = {code: _entry(code) for code in FAMILIES}
+#: The same loops, evaluating a compiled source before every step (``src`` a program): kept
+#: apart so that a run without one never compiles the program's interpreter.
+ADVANCE_SOURCE = {code: _entry(code, 1) for code in FAMILIES}

@@ -62,7 +62,7 @@ def stack_depth(prog: np.ndarray) -> int:
     return depth
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _power(a: float, b: float) -> float:
     # NumPy's fast paths for an array to a scalar power, then C's pow
     if b == 2.0:
@@ -82,7 +82,7 @@ def _power(a: float, b: float) -> float:
     return a ** b
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _mod(a: float, b: float) -> float:
     # Python's and NumPy's remainder: the sign of the divisor
     if b == 0.0:
@@ -96,7 +96,7 @@ def _mod(a: float, b: float) -> float:
     return m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _floordiv(a: float, b: float) -> float:
     # CPython's float floor division (NumPy's npy_floor_divide follows it)
     if b == 0.0:
@@ -114,7 +114,7 @@ def _floordiv(a: float, b: float) -> float:
     return floordiv
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _unary(op: int, a: float) -> float:
     if op == NEG:
         return -a
@@ -150,7 +150,7 @@ def _unary(op: int, a: float) -> float:
     return 1.0 if a > 0.0 else (-1.0 if a < 0.0 else a)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _binary(op: int, a: float, b: float) -> float:
     if op == ADD:
         return a + b

@@ -339,8 +339,9 @@ class _Burst:
         ledger = self.ledger
         ledger[:] = (state.t, state.dt, state.steps, state.rejected, state.inflow,
                      state.outflow, math.nan, 0.0)
-        status = int(loop.ADVANCE[self.code](state.u, state.v, self.u_new, self.v_new, self.f,
-                                             self.ws, self.prm, ctl, info, ledger, src))
+        entry = loop.ADVANCE_SOURCE if src[0].shape[0] > 0 else loop.ADVANCE
+        status = int(entry[self.code](state.u, state.v, self.u_new, self.v_new, self.f,
+                                      self.ws, self.prm, ctl, info, ledger, src))
         if ledger[7]:  # the state ended in the other pair of buffers
             state.u, self.u_new = self.u_new, state.u
             state.v, self.v_new = self.v_new, state.v
