@@ -26,6 +26,21 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261212)
 
 
+#: A small 1-D pile as a scenario file's text.
+PILE_TOML = """
+[model]
+name = "discrete"
+[grid]
+n = 50
+[initial]
+u = "0.8*minimum(x, 1 - x)"
+v = "0.01*(x > 0.3)*(x < 0.7)"
+[run]
+t_end = 1.0
+save_every = 0.25
+"""
+
+
 def make_scenario(**sections: dict[str, Any]) -> Scenario:
     """A small valid 1-D scenario with the given sections replaced key by key."""
     data: dict[str, dict[str, Any]] = {

@@ -8,20 +8,8 @@ import pytest
 import xarray as xr
 from click.testing import CliRunner
 
+from conftest import PILE_TOML as PILE
 from grainflow.cli import main
-
-PILE = """
-[model]
-name = "discrete"
-[grid]
-n = 50
-[initial]
-u = "0.8*minimum(x, 1 - x)"
-v = "0.01*(x > 0.3)*(x < 0.7)"
-[run]
-t_end = 1.0
-save_every = 0.25
-"""
 
 
 @pytest.fixture

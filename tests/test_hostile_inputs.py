@@ -30,6 +30,7 @@ import pytest
 import xarray as xr
 from click.testing import CliRunner, Result
 
+from conftest import PILE_TOML as PILE
 from grainflow import limits, locks
 from grainflow.cli import main
 from grainflow.io import open_result
@@ -37,19 +38,6 @@ from grainflow.many import cluster
 from grainflow.run import checkpoint
 from grainflow.run.simulation import checkpoint_path, simulate
 from grainflow.scenarios import Scenario
-
-PILE = """
-[model]
-name = "discrete"
-[grid]
-n = 50
-[initial]
-u = "0.8*minimum(x, 1 - x)"
-v = "0.01*(x > 0.3)*(x < 0.7)"
-[run]
-t_end = 1.0
-save_every = 0.25
-"""
 
 #: A pile under a source: not static, so a run can be stopped half-way (at t = 0.2).
 POURED = """
