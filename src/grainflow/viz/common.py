@@ -89,8 +89,14 @@ def animation_suffix(path: Path) -> str:
 
 
 def write_frames(fig: Any, update: Any, n_frames: int, tmp: Path, blit: bool, fps: int,
-                     dpi: int) -> None:
-    """Draw every frame of an animation into ``tmp`` (GIF through Pillow, MP4 through ffmpeg)."""
+                 dpi: int, suffix: str = ".mp4") -> None:
+    """Draw every frame of an animation into ``tmp``: the one writer of every animation.
+
+    ``update(i)`` draws frame ``i`` and returns the artists it changed. With ``blit`` (a GIF
+    whose frames differ only in those artists) the frames are blitted and written through
+    Pillow with one palette; otherwise each frame is drawn in full and written by matplotlib's
+    Pillow writer (``suffix`` ``.gif``) or ffmpeg (``.mp4``).
+    """
     from PIL import Image
 
     if blit:
@@ -111,7 +117,8 @@ def write_frames(fig: Any, update: Any, n_frames: int, tmp: Path, blit: bool, fp
     else:
         import matplotlib.animation as manimation
 
-        writer = manimation.FFMpegWriter(fps=fps)
+        writer: Any = (manimation.PillowWriter(fps=fps) if suffix == ".gif"
+                       else manimation.FFMpegWriter(fps=fps))
         with writer.saving(fig, tmp, dpi):
             for i in range(n_frames):
                 update(i)

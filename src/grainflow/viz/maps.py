@@ -20,7 +20,14 @@ import numpy as np
 
 from grainflow.fields import label
 from grainflow.io import atomic_file
-from grainflow.viz.common import agg, animation_suffix, heading, pick_frames, save_figure
+from grainflow.viz.common import (
+    agg,
+    animation_suffix,
+    heading,
+    pick_frames,
+    save_figure,
+    write_frames,
+)
 
 __all__ = ["animate_maps", "is_2d", "plot_maps", "plot_sections", "section_heights"]
 
@@ -193,13 +200,8 @@ def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: 
     ValueError
         For another suffix, or ``.mp4`` without ffmpeg.
     """
-    import matplotlib.animation as manimation
-
     path = Path(path)
-    if animation_suffix(path) == ".gif":
-        writer: Any = manimation.PillowWriter(fps=fps)
-    else:
-        writer = manimation.FFMpegWriter(fps=fps)
+    suffix = animation_suffix(path)
     plt = agg()
     t = ds["time"].values
     us, vs = ds["u"].values, ds["v"].values
@@ -217,15 +219,17 @@ def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: 
     ax.set_ylabel(label("y"))
     suptitle = fig.suptitle("", fontsize=10)
     head = heading(ds, title, width=None)
+    def update(i: int) -> list[Any]:
+        img_u.set_data(_relief(us[i], umax, dx))
+        img_v.set_data(vs[i])
+        ax.set_title(f"standing layer u (max {float(us[i].max()):.3g})", fontsize=9)
+        ax2.set_title(f"rolling layer v (max {float(vs[i].max()):.3g})", fontsize=9)
+        suptitle.set_text(f"{head}\nt = {float(t[i]):.3g}")
+        return [img_u, img_v]
+
     try:
-        with atomic_file(path, path.suffix) as tmp, writer.saving(fig, tmp, dpi):
-            for i in range(t.size):
-                img_u.set_data(_relief(us[i], umax, dx))
-                img_v.set_data(vs[i])
-                ax.set_title(f"standing layer u (max {float(us[i].max()):.3g})", fontsize=9)
-                ax2.set_title(f"rolling layer v (max {float(vs[i].max()):.3g})", fontsize=9)
-                suptitle.set_text(f"{head}\nt = {float(t[i]):.3g}")
-                writer.grab_frame()
+        with atomic_file(path, path.suffix) as tmp:
+            write_frames(fig, update, int(t.size), tmp, False, fps, dpi, suffix)
     finally:
         plt.close(fig)
     return path

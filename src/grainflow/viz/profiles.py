@@ -279,7 +279,7 @@ def animate(ds: Any, path: str | Path, title: str = "", fps: int = 10,
     n_frames = int(ds.sizes["time"])
     try:
         with atomic_file(path, path.suffix) as tmp:
-            write_frames(fig, update, n_frames, tmp, blit, fps, dpi)
+            write_frames(fig, update, n_frames, tmp, blit, fps, dpi, path.suffix.lower())
     finally:
         plt.close(fig)
     return path
