@@ -56,7 +56,8 @@ def _directions(count: int) -> list[dict[str, str]]:
         forward = d < st.half
         out.append({
             "d": str(d), "bit": str(1 << d), "dk": str(int(st.dk[d])), "di": str(int(st.di[d])),
-            "h": repr(float(st.h[d])), "back": str(back), "backbit": str(1 << back),
+            "h": repr(float(st.h[d])), "invh": repr(1.0 / float(st.h[d])),
+            "back": str(back), "backbit": str(1 << back),
             "edge": str(d if forward else d - st.half),
             "ek": "0" if forward else str(int(st.dk[d])),
             "ei": "0" if forward else str(int(st.di[d])),

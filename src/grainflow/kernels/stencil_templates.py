@@ -58,7 +58,7 @@ def deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
             c = u[k, i]
             top = -np.inf
             @d if m & {bit}:
-            @d     top = max(top, (c - u[k + {dk}, i + {di}]) / {h})
+            @d     top = max(top, (c - u[k + {dk}, i + {di}]) * {invh})
             slope = min(top / dx, alpha) if top > eps else 0.0
             du = gamma * dt * (alpha - slope) * v[k, i]
             u_new[k, i] = u[k, i] + du
@@ -101,7 +101,7 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
                 continue
             m = opn[k, i]
             uc = u_new[k, i]
-            @d g{d} = (uc - u_new[k + {dk}, i + {di}]) / {h} if m & {bit} else -np.inf
+            @d g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
             top = -np.inf
             @d top = max(top, g{d})
             if top <= eps:
@@ -112,7 +112,7 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             @d     steep += 1
             base = c * vs[k, i] / steep
             @d if g{d} > eps and g{d} >= cut:
-            @d     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) / {h})
+            @d     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) * {invh})
     if bound < np.inf:
         slack = 1e-14 * bound
         settled = False
@@ -178,7 +178,7 @@ def shares(u, kinds, opn, eps, mask, share):
                 continue
             m = opn[k, i]
             c = u[k, i]
-            @d g{d} = (c - u[k + {dk}, i + {di}]) / {h} if m & {bit} else -np.inf
+            @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
             top = -np.inf
             @d top = max(top, g{d})
             if top <= eps:
@@ -208,7 +208,7 @@ def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
             ceiling = np.inf
             @d if m & {bit}:
             @d     nb = u[k + {dk}, i + {di}]
-            @d     top = max(top, (c - nb) / {h})
+            @d     top = max(top, (c - nb) * {invh})
             @d     ceiling = min(ceiling, nb + alpha * {h} * dx)
             vi = v[k, i]
             if top > eps:
@@ -244,14 +244,14 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
             speed = 0.0
             to_sink = False
             @d if m & {bit}:
-            @d     g = (u_new[k + {dk}, i + {di}] - uc) / {h}
+            @d     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
             @d     if kinds[k + {dk}, i + {di}] == SINK:
             @d         to_sink = True
             @d     if g > eps:
             @d         higher = True
             @d         kk, ii = k + {dk}, i + {di}
             @d         r_in = share[kk, ii] if mask[kk, ii] & {backbit} else 0.0
-            @d         r_in *= g / {h}
+            @d         r_in *= g * {invh}
             @d         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
             @d         speed += r_in
             @d     elif g < -eps:
@@ -292,14 +292,14 @@ def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, 
             moving = v[k, i] > 0.0
             s = 0.0
             @d if m & {bit}:
-            @d     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) / {h}
-            @d     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) / {h}
+            @d     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
+            @d     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
             @d     g = max(ga, gb)
             @d     if g > eps:
             @d         kk, ii = k + {dk}, i + {di}
             @d         ra = share_a[kk, ii] if mask_a[kk, ii] & {backbit} else 0.0
             @d         rb = share_b[kk, ii] if mask_b[kk, ii] & {backbit} else 0.0
-            @d         s += max(ra, rb) * min(g, alpha * dx) / {h}
+            @d         s += max(ra, rb) * min(g, alpha * dx) * {invh}
             @d         moving = moving or v[k + {dk}, i + {di}] > 0.0
             if moving:
                 top = max(top, s)
