@@ -301,7 +301,8 @@ class _Burst:
         self.f = np.array(source.at(0.0), dtype=float)  # the loop writes a timed source here
         self.u_new, self.v_new = np.empty_like(state.u), np.empty_like(state.v)
         cells = int(np.prod(state.u.shape))
-        self.src = loop.no_program()
+        self.given = loop.no_program()  # the src of a step whose f is given
+        self.src = self.given
         compiled = source.program() if self.timed else None
         if compiled is not None:  # evaluated in the compiled loop, one stack per thread
             bands = 1 if cells < _PARALLEL_SOURCE_CELLS else max(1, numba.get_num_threads())
@@ -326,7 +327,7 @@ class _Burst:
         if status == loop.SOURCE:  # the program flagged a value: NumPy evaluates (or says
             self.f = np.array(self.source.at(state.t), dtype=float)  # what is wrong) ...
             status = self._advance(state, state.steps + 1, target, t_tol, info,
-                                   loop.no_program())  # ... and the step runs with it
+                                   self.given)  # ... and the step runs with it
         return status
 
     def _advance(self, state: RunState, limit: int, target: float, t_tol: float,

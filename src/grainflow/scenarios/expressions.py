@@ -399,22 +399,22 @@ class _Program:
     """The postfix code and constants of a checked expression tree."""
 
     def __init__(self, space: tuple[str, ...], scalars: Mapping[str, float]) -> None:
+        from grainflow.kernels import program  # numba, imported only when a source is compiled
+
+        self.P = program
         self.space, self.scalars = space, scalars
         self.code: list[tuple[int, int]] = []
         self.consts: list[float] = []
 
     def push_const(self, value: float) -> None:
-        from grainflow.kernels import program as P
-
-        self.code.append((P.PUSH_C, len(self.consts)))
+        self.code.append((self.P.PUSH_C, len(self.consts)))
         self.consts.append(float(value))
 
     def spatial(self, node: ast.AST) -> bool:
         return any(isinstance(n, ast.Name) and n.id in self.space for n in ast.walk(node))
 
     def emit(self, node: ast.AST) -> None:
-        from grainflow.kernels import program as P
-
+        P = self.P
         code = self.code
         if isinstance(node, ast.Constant):
             self.push_const(float(node.value))  # type: ignore[arg-type]  # numbers only
@@ -462,8 +462,7 @@ class _Program:
             raise AssertionError(f"unchecked node {type(node).__name__}")
 
     def call(self, node: ast.Call, name: str) -> None:
-        from grainflow.kernels import program as P
-
+        P = self.P
         if name in _HALF_ON_BOOL and any(_boolean(a) for a in node.args):
             raise _Refuse
         op = P.CALLS[name]
