@@ -16,10 +16,11 @@ LAYERS: dict[str, set[str]] = {
     "kernels": set(),
     "models": {"kernels", "errors", "grids"},
     "reference": {"kernels", "models", "grids"},
-    "scenarios": {"kernels", "models", "errors", "grids", "limits", "readers"},
+    "scenarios": {"kernels", "models", "errors", "grids", "limits", "readers", "rasters"},
     "run": {"kernels", "models", "scenarios", "errors", "grids", "limits", "io", "fields",
             "diagnostics", "locks", "readers"},
     "viz": {"fields", "io", "errors"},
+    "export": {"fields", "io", "errors"},
     "many": {"models", "scenarios", "run", "viz", "errors", "grids", "io", "fields",
              "diagnostics", "locks", "limits", "threads", "examples", "readers"},
 }

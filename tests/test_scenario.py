@@ -180,7 +180,8 @@ def test_typed_sections_hold_every_schema_key() -> None:
                         initial={"u": "0", "v": "0"})
     for section, keys in SCHEMA.items():
         typed = getattr(sc.sections, section)
-        assert [f.name for f in dataclasses.fields(typed)] == list(keys)
+        # a key that is a Python keyword ("from") is a field with a trailing underscore
+        assert [f.name.removesuffix("_") for f in dataclasses.fields(typed)] == list(keys)
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(typed, next(iter(keys)), None)
     assert sc.sections.grid.n == (8, 6) and sc.sections.run.save_at == (0.0, 0.5, 1.0)

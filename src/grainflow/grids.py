@@ -114,6 +114,11 @@ class Grid2D:
         :data:`grainflow.kernels.gradient2d.DIRECTIONS` at which the edge lies, shape
         ``(8, ny+1, nx+1)``; ``None`` puts the edge at the sink nodes (every fraction 1). Only
         the continuum models read it (:attr:`edge_fractions`).
+    origin
+        Coordinates ``(x_0, y_0)`` of node ``(0, 0)``; ``(0, 0)`` unless the grid is taken
+        from a raster (``[grid] from``), whose lower-left cell centre it then is.
+    crs
+        The coordinate reference system of a grid taken from a raster, as WKT, or ``None``.
     """
 
     lx: float
@@ -123,6 +128,8 @@ class Grid2D:
     table: np.ndarray | None = field(default=None, compare=False, repr=False)
     walls: np.ndarray | None = field(default=None, compare=False, repr=False)
     edges: np.ndarray | None = field(default=None, compare=False, repr=False)
+    origin: tuple[float, float] = (0.0, 0.0)
+    crs: str | None = field(default=None, repr=False)
 
     ndim = 2
     dims = ("y", "x")
@@ -148,6 +155,8 @@ class Grid2D:
                 raise ScenarioError(
                     f"[grid] {name} mask has shape {np.shape(mask)}, the grid needs {self.shape}"
                 )
+        if not all(np.isfinite(c) for c in self.origin):
+            raise ScenarioError(f"[grid] origin must be finite, got {self.origin}")
         if self.edges is not None:
             e = np.asarray(self.edges)
             if e.shape != (8, *self.shape) or not ((e > 0) & (e <= 1)).all():
@@ -181,13 +190,36 @@ class Grid2D:
 
     @cached_property
     def x(self) -> np.ndarray:
-        """Node coordinates along x, ``x_i = i*dx``."""
-        return np.linspace(0.0, self.lx, self.nx + 1)
+        """Node coordinates along x, ``x_i = x_0 + i*dx``."""
+        return self.origin[0] + np.linspace(0.0, self.lx, self.nx + 1)
 
     @cached_property
     def y(self) -> np.ndarray:
-        """Node coordinates along y, ``y_k = k*dx``."""
-        return np.linspace(0.0, self.ly, self.ny + 1)
+        """Node coordinates along y, ``y_k = y_0 + k*dx``."""
+        return self.origin[1] + np.linspace(0.0, self.ly, self.ny + 1)
+
+    @property
+    def georeferenced(self) -> bool:
+        """Whether the grid was placed by a raster (it has an origin or a CRS)."""
+        return self.crs is not None or self.origin != (0.0, 0.0)
+
+    @property
+    def geotransform(self) -> tuple[float, float, float, float, float, float]:
+        """The GDAL geotransform of the nodes as stored (rows of increasing ``y``): the nodes
+        are the centres of cells of side ``dx``, ``(x_0 - dx/2, dx, 0, y_0 - dx/2, 0, dx)``."""
+        h = self.dx
+        return (self.origin[0] - h / 2, h, 0.0, self.origin[1] - h / 2, 0.0, h)
+
+    def spatial_ref(self) -> dict[str, str] | None:
+        """The attributes of a result's ``spatial_ref`` variable, as rioxarray writes them
+        (``crs_wkt`` and ``spatial_ref``: the CRS as WKT, where known; ``GeoTransform``), or
+        ``None`` for a grid no raster placed."""
+        if not self.georeferenced:
+            return None
+        attrs = {"GeoTransform": " ".join(repr(float(v)) for v in self.geotransform)}
+        if self.crs is not None:
+            attrs.update(crs_wkt=self.crs, spatial_ref=self.crs)
+        return attrs
 
     def coords(self) -> dict[str, np.ndarray]:
         """1-D coordinate arrays by dimension name, for output."""

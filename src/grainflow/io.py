@@ -128,6 +128,11 @@ class FrameRecorder:
             meta = FIELDS.get(str(name))
             if meta is not None:
                 ds[name].attrs.update(units=meta.units, long_name=meta.long_name)
+        georef = getattr(self.grid, "spatial_ref", lambda: None)()
+        if georef is not None:  # a grid placed by a raster: its CRS and origin, as rioxarray
+            ds = ds.assign_coords(spatial_ref=((), np.int64(0), georef))
+            for name in ("u", "v"):
+                ds[name].attrs["grid_mapping"] = "spatial_ref"
         ds.attrs.update(attrs)
         return ds
 

@@ -36,6 +36,7 @@ from grainflow.scenarios.admissible import (
     check_total,
 )
 from grainflow.scenarios.inputs import (
+    Rasters,
     Source,
     evaluate_field,
     load_field,
@@ -76,12 +77,15 @@ class GridSection:
 
     length: float | tuple[float, float]
     n: int | tuple[int, int]
+    from_: str | None  # the key ``from``: a raster giving length, n, origin and CRS
     table: Any
     walls: Any
 
     @property
     def two_d(self) -> tuple[bool, bool]:
-        """Whether ``length`` and ``n`` are given as 2-D pairs."""
+        """Whether ``length`` and ``n`` are given as 2-D pairs (a raster's grid is 2-D)."""
+        if self.from_ is not None:
+            return True, True
         return isinstance(self.length, tuple), isinstance(self.n, tuple)
 
 
@@ -142,7 +146,8 @@ class Sections:
         }
         assert set(typed) | {"meta"} == set(kinds)
         built: dict[str, Any] = {
-            name: section(**{k: _frozen(v) for k, v in data[name].items()})
+            name: section(**{("from_" if k == "from" else k): _frozen(v)
+                             for k, v in data[name].items()})
             for name, section in typed.items()
         }
         built["meta"] = Meta(**data.get("meta", {}))
@@ -227,6 +232,13 @@ class Scenario:
         for given, other in (("run.save_at", "save_every"), ("run.save_every", "save_at")):
             if given in overrides and f"run.{other}" not in overrides:
                 data.get("run", {}).pop(other, None)
+        # a raster's grid and a grid of length and n replace each other
+        if "grid.from" in overrides:
+            for key in ("length", "n"):
+                if f"grid.{key}" not in overrides:
+                    data.get("grid", {}).pop(key, None)
+        elif "grid.length" in overrides or "grid.n" in overrides:
+            data.get("grid", {}).pop("from", None)
         # another model: the stencil's directions are a key of the discrete models only
         name = overrides.get("model.name")
         if (name in MODELS and MODELS[name].kind != "discrete"
@@ -312,35 +324,82 @@ class Scenario:
                 f"{where}: a 2-D table needs both length = [Lx, Ly] and n = [nx, ny], got "
                 f"length = {_listed(g.length)}, n = {_listed(g.n)}"
             )
-        lx, ly = g.length  # type: ignore[misc]
-        nx, ny = g.n  # type: ignore[misc]
-        try:
-            plain = Grid2D(lx, ly, nx, ny)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{self.origin}: {exc}") from None
+        plain = self._plain_grid()
+        lx, ly, nx, ny = plain.lx, plain.ly, plain.nx, plain.ny
         self._check_size((nx + 1) * (ny + 1))
+        rasters = self._rasters
         table = None
         if g.table is not None:
-            table = read_mask(g.table, plain, self.base_dir, f"{where} table")
+            table = read_mask(g.table, plain, self.base_dir, f"{where} table", rasters)
         walls = None
         spec = g.walls
         if isinstance(spec, str) and spec.strip().lower() == "all":
-            walls = Grid2D(lx, ly, nx, ny, table=table).kinds == SINK
+            walls = Grid2D(lx, ly, nx, ny, table=table, origin=plain.origin,
+                           crs=plain.crs).kinds == SINK
         elif not (isinstance(spec, str) and spec.strip().lower() == "none"):
-            walls = read_mask(spec, plain, self.base_dir, f"{where} walls")
-        grid = Grid2D(lx, ly, nx, ny, table=table, walls=walls)
+            walls = read_mask(spec, plain, self.base_dir, f"{where} walls", rasters)
+        off = rasters.off_table(self._raster_keys(), plain)
+        if off is not None:  # a raster's nodata cells are off the table
+            table = ~off if table is None else table & ~off
+        grid = Grid2D(lx, ly, nx, ny, table=table, walls=walls, origin=plain.origin,
+                      crs=plain.crs)
         if not grid.active.any():
             raise ScenarioError(f"{where}: no node is on the table (check table and walls)")
         spec = g.table
-        if isinstance(spec, str) and not spec.strip().lower().endswith((".npy", ".png")):
+        if (isinstance(spec, str) and not spec.strip().lower().endswith((".npy", ".png"))
+                and not looks_like_path(spec)):
             edges = edge_fractions(spec.strip(), grid, {"L": plain.length})
-            grid = Grid2D(lx, ly, nx, ny, table=table, walls=walls, edges=edges)
+            grid = Grid2D(lx, ly, nx, ny, table=table, walls=walls, edges=edges,
+                          origin=plain.origin, crs=plain.crs)
         return grid
+
+    def _plain_grid(self) -> Grid2D:
+        """The 2-D grid of ``length`` and ``n``, or of the raster ``from`` names, without masks."""
+        g = self.sections.grid
+        where = f"{self.origin} [grid]"
+        if g.from_ is None:
+            lx, ly = g.length  # type: ignore[misc]
+            nx, ny = g.n  # type: ignore[misc]
+            try:
+                return Grid2D(lx, ly, nx, ny)
+            except ScenarioError as exc:
+                raise ScenarioError(f"{self.origin}: {exc}") from None
+        raster = self._rasters.get(g.from_, f"{where} from")
+        rows, cols = raster.shape
+        if raster.cell is None:
+            raise ScenarioError(f"{where} from: {str(self._rasters.path(g.from_))!r} is a TIFF "
+                                "without georeferencing (no cell size); give a GeoTIFF, or "
+                                "length and n")
+        if cols < 3 or rows < 3:
+            raise ScenarioError(f"{where} from: {str(self._rasters.path(g.from_))!r} is a "
+                                f"raster of {raster.describe()}; a grid needs at least 3 x 3")
+        nx, ny = cols - 1, rows - 1
+        return Grid2D(nx * raster.cell, ny * raster.cell, nx, ny, origin=raster.origin,
+                      crs=raster.crs)
+
+    @cached_property
+    def _rasters(self) -> Rasters:
+        """The rasters the scenario names, each read once."""
+        return Rasters(self.base_dir)
+
+    def _raster_keys(self) -> dict[str, Any]:
+        """Every key that may name a raster, by where it is (for messages)."""
+        s = self.sections
+        return {
+            f"{self.origin} [grid] from": s.grid.from_,
+            f"{self.origin} [grid] table": s.grid.table,
+            f"{self.origin} [grid] walls": s.grid.walls,
+            f"{self.origin} [initial] u": s.initial.u,
+            f"{self.origin} [initial] v": s.initial.v,
+            f"{self.origin} [source] f": s.source.f,
+        }
 
     @property
     def grid_label(self) -> str:
         """Where the grid's size is given, for messages: ``"pile.toml [grid] n = 10**8"``."""
         n = self.sections.grid.n
+        if n is None:  # a raster's grid
+            return f"{self.origin} [grid] from = {self.sections.grid.from_!r}"
         given = (f"[{', '.join(limits.count_text(k) for k in n)}]" if isinstance(n, tuple)
                  else limits.count_text(n))
         return f"{self.origin} [grid] n = {given}"
@@ -404,7 +463,7 @@ class Scenario:
             if isinstance(spec, str) and not looks_like_path(spec):
                 values = evaluate_field(spec, grid, where, {})
             else:
-                values = load_field(spec, grid, self.base_dir, where)
+                values = load_field(spec, grid, self.base_dir, where, self._rasters)
             check_nonnegative(values, grid, where, name)
             check_edges(values, grid, where, name)
             layers.append(values)
@@ -423,7 +482,7 @@ class Scenario:
     @cached_property
     def _source(self) -> Source:
         return Source(self.sections.source.f, self.grid, self.base_dir,
-                      f"{self.origin} [source] f")
+                      f"{self.origin} [source] f", self._rasters)
 
     def source(self) -> Source:
         """The source term (built once)."""
@@ -450,7 +509,8 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
             value = tomllib.loads(f"v = {text}")["v"]
         except (tomllib.TOMLDecodeError, RecursionError):
             value = text
-        if isinstance(value, str) and value.lower().endswith((".npy", ".nc", ".png")):
+        if isinstance(value, str) and value.lower().endswith((".npy", ".nc", ".png", ".tif",
+                                                              ".tiff", ".asc")):
             value = str(Path(value).expanduser().absolute())  # a file named here: from here
         out[key.strip()] = value
     return out

@@ -26,7 +26,8 @@ def suggest(name: str, options: list[str]) -> str:
 class Key:
     """One key of the schema: its type, default and meaning."""
 
-    kind: str  # see _check_value: number, positive, int, str, field, extent, counts, mask, times
+    kind: str  # see _check_value: number, positive, int, str, field, extent, counts, mask,
+    # raster, times
     default: Any
     doc: str
     required: bool = False
@@ -49,18 +50,23 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "grid": {
         "length": Key("extent", 1.0, "length of the table [0, length], or [Lx, Ly] for 2-D"),
         "n": Key("counts", 200, "number of intervals; nodes x_0 .. x_n; [nx, ny] in 2-D"),
+        "from": Key("raster", None, "2-D: a raster (.tif, .tiff or .asc) whose cells are the "
+                    "nodes: it gives length, n, the origin and the CRS (instead of length and "
+                    "n); its nodata cells are off the table"),
         "table": Key(
-            "mask", None, "2-D: where the table is (expression in x, y, or a .npy/.png mask); "
-            "off it matter is lost"
+            "mask", None, "2-D: where the table is (expression in x, y, or a .npy/.png/.tif/.asc "
+            "mask); off it matter is lost"
         ),
         "walls": Key(
             "mask", "none", "2-D: nodes that hold matter back: \"none\", \"all\" (every node "
-            "off the table), an expression in x, y, or a .npy/.png mask"
+            "off the table), an expression in x, y, or a .npy/.png/.tif/.asc mask"
         ),
     },
     "initial": {
-        "u": Key("field", "0", "initial standing layer: expression in x, or a .npy/.nc path"),
-        "v": Key("field", "0", "initial rolling layer: expression in x, or a .npy/.nc path"),
+        "u": Key("field", "0", "initial standing layer: expression in x, or a .npy/.nc path "
+                 "(or, in 2-D, a .tif/.asc raster)"),
+        "v": Key("field", "0", "initial rolling layer: expression in x, or a .npy/.nc path "
+                 "(or, in 2-D, a .tif/.asc raster)"),
     },
     "source": {
         "f": Key("field", "0", "source f(x, t) >= 0 added to the rolling layer"),
@@ -130,6 +136,14 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         if isinstance(value, bool) or not isinstance(value, str | int | float):
             raise ScenarioError(f"{where} must be an expression string or a mask file path")
         return value
+    if key.kind == "raster":
+        if value is None:
+            return None
+        if not (isinstance(value, str)
+                and value.strip().lower().endswith((".tif", ".tiff", ".asc"))):
+            raise ScenarioError(f"{where} must be the path of a raster (.tif, .tiff or .asc), "
+                                f"got {_shown(value)}")
+        return value
     if key.kind == "times":
         if not isinstance(value, list) or not all(
             isinstance(t, int | float) and not isinstance(t, bool) for t in value
@@ -165,6 +179,11 @@ def validate(data: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
                 raise ScenarioError(
                     f"{origin}: unknown key '{section}.{key}'{hint} (valid: {', '.join(options)})"
                 )
+    grid = data.get("grid", {})
+    given = [k for k in ("length", "n") if k in grid]
+    if "from" in grid and given:
+        raise ScenarioError(f"{origin}: [grid] from takes length and n from the raster; give "
+                            f"from or {' and '.join(given)}, not both")
     for section, keys in SCHEMA.items():
         body = data.get(section, {})
         out[section] = {}
@@ -176,6 +195,8 @@ def validate(data: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
                 raise ScenarioError(f"{origin}: missing required key '{section}.{name}'")
             else:
                 out[section][name] = key.default
+    if "from" in grid:  # the raster gives them
+        out["grid"]["length"] = out["grid"]["n"] = None
     for name in TOP_LEVEL:
         if name in data:
             out.setdefault("meta", {})[name] = data[name]
