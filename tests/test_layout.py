@@ -20,7 +20,7 @@ LAYERS: dict[str, set[str]] = {
     "run": {"kernels", "models", "scenarios", "errors", "grids", "limits", "io", "fields",
             "diagnostics", "locks", "readers"},
     "viz": {"fields", "io", "errors"},
-    "export": {"fields", "io", "errors"},
+    "exporters": {"fields", "io", "errors"},
     "many": {"models", "scenarios", "run", "viz", "errors", "grids", "io", "fields",
              "diagnostics", "locks", "limits", "threads", "examples", "readers"},
 }

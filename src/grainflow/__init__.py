@@ -24,6 +24,7 @@ _EXPORTS = {
     "ScenarioError": "grainflow.errors",
     "SimulationError": "grainflow.errors",
     "simulate": "grainflow.run.simulation",
+    "export": "grainflow.exporters",
     "MODELS": "grainflow.models",
 }
 __all__ = [*_EXPORTS, "__version__"]

@@ -6,7 +6,7 @@ import difflib
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["ScenarioError", "SimulationError", "did_you_mean", "one_line"]
+__all__ = ["ExportError", "ScenarioError", "SimulationError", "did_you_mean", "one_line"]
 
 
 class ScenarioError(ValueError):
@@ -14,6 +14,11 @@ class ScenarioError(ValueError):
 
     The message is one line that says what is wrong and where.
     """
+
+
+class ExportError(ValueError):
+    """A result cannot be exported as asked (a format for 2-D results on a 1-D one, a library
+    the format needs that is not installed, ...). The message is one line."""
 
 
 class SimulationError(RuntimeError):

@@ -38,6 +38,7 @@ from grainflow.cli.common import (
     write_animation,
     write_figure,
 )
+from grainflow.cli.exporting import export
 from grainflow.cli.studies import convergence, study
 
 __all__ = ["load_scenario", "main"]
@@ -369,3 +370,4 @@ def compile_(every: bool) -> None:
 
 main.add_command(convergence)
 main.add_command(study)
+main.add_command(export)
