@@ -123,3 +123,33 @@ def random_state_2d(
     v = np.where(active & (rng.random(grid.shape) < 0.7), rng.uniform(0, 0.05, grid.shape), 0.0)
     f = np.where(rng.random(grid.shape) < 0.3, rng.uniform(0, 2, grid.shape), 0.0)
     return np.where(active, u, 0.0), v, f
+
+
+# --- rasters, written by tifffile (independent of grainflow's reader, rasterio) -------------
+#: The EPSG code of the test rasters' CRS (WGS 84 / UTM zone 33N).
+TEST_EPSG = 32633
+
+
+def write_geotiff(path: Any, data: np.ndarray, left: float, top: float, cell: float,
+                  cell_y: float | None = None, nodata: float | None = None,
+                  epsg: int | None = TEST_EPSG, transform: list[float] | None = None) -> Any:
+    """A GeoTIFF of ``data`` (first row north) with its upper-left corner at ``(left, top)``,
+    cells of ``cell`` by ``cell_y`` and the projected CRS ``epsg``; ``transform`` gives a full
+    4 x 4 model transformation instead (a rotated raster)."""
+    import tifffile
+
+    keys = [1, 1, 0, 2, 1024, 0, 1, 1, 1025, 0, 1, 1]
+    if epsg is not None:
+        keys[3] = 3
+        keys += [3072, 0, 1, epsg]
+    tags: list[tuple[int, str, int, Any]] = [(34735, "H", len(keys), keys)]
+    if transform is not None:
+        tags.append((34264, "d", 16, transform))
+    else:
+        cy = cell if cell_y is None else cell_y
+        tags += [(33550, "d", 3, (cell, cy, 0.0)), (33922, "d", 6, (0, 0, 0, left, top, 0))]
+    if nodata is not None:
+        tags.append((42113, "s", 0, f"{nodata:g}"))
+    bands = {"planarconfig": "separate"} if data.ndim == 3 else {}  # (bands, rows, columns)
+    tifffile.imwrite(path, data, extratags=tags, photometric="minisblack", **bands)
+    return path

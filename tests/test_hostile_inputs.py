@@ -266,6 +266,20 @@ CASES: dict[str, tuple[Callable[[Path], list[str]], str]] = {
                           "is a 30000 x 30000 image (900000000 pixels); a mask may have at most"),
     "not a PNG": (lambda t: ((t / "m.png").write_bytes(b"GIF89a" * 10),
                              _run(table_2d(t, '"m.png"')))[1], "is not a PNG image"),
+    "not a GeoTIFF": (lambda t: ((t / "m.tif").write_bytes(b"GIF89a" * 10),
+                                 _run(table_2d(t, '"m.tif"')))[1], "is not a GeoTIFF"),
+    ".asc declaring 10**10 cells": (
+        lambda t: ((t / "m.asc").write_text(_ASC.format(cols=100000, rows=100000, dx="cellsize 1")
+                                            + "1 1\n"), _run(table_2d(t, '"m.asc"')))[1],
+        "is a raster of 100000 x 100000 cells; a raster input may have at most 67108864"),
+    "a raster of the wrong shape": (
+        lambda t: ((t / "m.asc").write_text(_ASC.format(cols=5, rows=4, dx="cellsize 1")
+                                            + "1 1 1 1 1\n" * 4), _run(table_2d(t, '"m.asc"')))[1],
+        "is a raster of 5 x 4 cells of 1, the grid needs 21 x 21"),
+    "a raster of cells not square": (
+        lambda t: ((t / "m.asc").write_text(_ASC.format(cols=21, rows=21, dx="dx 1\ndy 2")
+                                            + "1 " * 441), _run(table_2d(t, '"m.asc"')))[1],
+        "has cells that are not square (1 along x, 2 along y)"),
     # expressions: limits, and real values only
     "2000 characters of - - -": (lambda t: _run(initial(t, '"' + "- " * 999 + 'x"')),
                                  "nested more than 100 levels deep"),
@@ -356,6 +370,10 @@ CASES: dict[str, tuple[Callable[[Path], list[str]], str]] = {
     "plot a folder": (lambda t: ((t / "r.zarr").mkdir(), ["plot", str(t / "r.zarr")])[1],
                       "a folder that is not a Zarr store"),
 }
+
+
+#: The header of an ESRI ASCII grid.
+_ASC = "ncols {cols}\nnrows {rows}\nxllcorner 0\nyllcorner 0\n{dx}\n"
 
 
 def _bytes(path: Path, data: bytes) -> Path:
