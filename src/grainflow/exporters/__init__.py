@@ -113,9 +113,9 @@ def export(ds: Any, path: str | Path, *, time: float | None = None, field: str =
         return Exported(write_ascii(path, frame, geo, dtype), frame)
     if suffix == ".stl":
         return _stl(ds, path, frame, geo)
-    from grainflow.exporters import vtk
+    from grainflow.exporters.vtk import write_vtk, write_vts
 
-    writer = vtk.write_vts if suffix == ".vts" else vtk.write_vtk
+    writer = write_vts if suffix == ".vts" else write_vtk
     return Exported(writer(path, ds, frame.index, geo), frame)
 
 
