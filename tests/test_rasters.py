@@ -214,3 +214,29 @@ def test_a_geotiff_without_rasterio_says_what_to_install(tmp_path: Path,
     monkeypatch.setitem(sys.modules, "rasterio", None)
     with pytest.raises(ScenarioError, match=r"needs rasterio: pip install 'grainflow\[geo\]'"):
         yard(tmp_path)
+
+
+def test_a_source_raster_pours_where_it_says_and_its_nodata_is_off_the_table(
+        tmp_path: Path) -> None:
+    write_geotiff(tmp_path / "yard.tif", np.ones((ROWS, COLS), np.float32), LEFT, TOP, CELL)
+    f = np.zeros((ROWS, COLS), np.float32)
+    f[3, 4] = 0.5
+    f[1, 1] = -1.0  # nodata
+    write_geotiff(tmp_path / "f.tif", f, LEFT, TOP, CELL, nodata=-1)
+    (tmp_path / "yard.toml").write_text('[grid]\nfrom = "yard.tif"\n[source]\nf = "f.tif"\n'
+                                        "[run]\nt_end = 0.5\n")
+    sc = Scenario.from_toml(tmp_path / "yard.toml")
+    poured = sc.source().at(0.0)
+    assert poured[ROWS - 4, 4] == 0.5 and poured.sum() == 0.5
+    assert sc.grid.kinds[ROWS - 2, 1] == SINK and sc.grid.active[ROWS - 2, 2]
+    ds = simulate(sc)
+    assert float(ds["inflow"][-1]) == pytest.approx(0.5 * CELL**2 * 0.5)
+
+
+def test_from_replaces_length_and_n_in_an_override_and_back(tmp_path: Path) -> None:
+    write_geotiff(tmp_path / "yard.tif", np.ones((ROWS, COLS), np.float32), LEFT, TOP, CELL)
+    plain = yard(tmp_path, "length = [1.0, 0.5]\nn = [10, 5]")
+    placed = plain.with_overrides({"grid.from": str(tmp_path / "yard.tif")})
+    assert placed.grid.n == (COLS - 1, ROWS - 1) and placed.grid.georeferenced
+    back = placed.with_overrides({"grid.n": [10, 5], "grid.length": [1.0, 0.5]})
+    assert back.grid.n == (10, 5) and not back.grid.georeferenced
