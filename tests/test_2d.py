@@ -331,7 +331,9 @@ def test_2d_result_round_trips_through_netcdf(tmp_path) -> None:
     back = open_result(write(ds, tmp_path / "r.nc"))
     for name in ("u", "v", "footprint", "volume", "mass"):
         np.testing.assert_array_equal(back[name].values, ds[name].values)
-    assert back["footprint"].attrs["units"] == "L^2" and back["volume"].attrs["units"] == "L^3"
+    # nondimensional: units "1", the dimension in the scenario's scales; a 2-D mass is a volume
+    assert {back[k].attrs["units"] for k in ("footprint", "volume", "mass")} == {"1"}
+    assert [back[k].attrs["scale"] for k in ("footprint", "volume", "mass")] == ["L2", "L3", "L3"]
     assert 0.0 < float(back["footprint"].values[-1]) <= 1.0
 
 

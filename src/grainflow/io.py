@@ -1,6 +1,8 @@
 """Output: frames to :class:`xarray.Dataset`, written atomically as netCDF, or streamed to Zarr.
 
-Variables and their attributes come from the field table in :mod:`grainflow.fields`.
+Variables and their attributes come from the field table in :mod:`grainflow.fields`, in the
+run's units (:mod:`grainflow.units`); the CF attributes, the masks of a 2-D table and the
+compression are :mod:`grainflow.cf`'s.
 
 A ``.nc`` result is written once, atomically, when the run ends (a write error of the netCDF
 library, such as a full disk, is an :class:`OSError` naming the file). A ``.zarr`` result is a
@@ -29,8 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from grainflow import cf
 from grainflow.errors import one_line
-from grainflow.fields import FIELDS
+from grainflow.fields import FIELDS, attributes
+from grainflow.units import NONDIMENSIONAL, Units
 
 __all__ = [
     "FrameRecorder",
@@ -79,10 +83,12 @@ _SCALARS_2D = ("footprint", "volume", "steepest_slope")
 
 
 class FrameRecorder:
-    """Collects saved frames in memory and turns them into a dataset."""
+    """Collects saved frames in memory and turns them into a dataset (its variables' units
+    those of ``units``)."""
 
-    def __init__(self, grid: Any) -> None:
+    def __init__(self, grid: Any, units: Units = NONDIMENSIONAL) -> None:
         self.grid = grid
+        self.units = units
         self.times: list[float] = []
         self.u: list[np.ndarray] = []
         self.v: list[np.ndarray] = []
@@ -114,7 +120,9 @@ class FrameRecorder:
         return out
 
     def dataset(self, attrs: dict[str, Any]) -> Any:
-        """The frames as a dataset with dims ``(time, *grid.dims)``."""
+        """The frames as a dataset with dims ``(time, *grid.dims)``, with the masks of a 2-D
+        table (:func:`grainflow.cf.masks`) and the attributes of every variable
+        (:func:`grainflow.fields.attributes`); ``attrs`` are its global attributes."""
         import xarray as xr
 
         dims = ("time", *self.grid.dims)
@@ -123,11 +131,12 @@ class FrameRecorder:
         for k, values in self.scalars.items():
             dtype = np.int64 if k == "steps" else np.float64
             data[k] = (("time",), np.asarray(values, dtype=dtype))
+        data.update(cf.masks(self.grid))
         ds = xr.Dataset(data, coords={"time": np.asarray(self.times), **self.grid.coords()})
+        ndim = getattr(self.grid, "ndim", 1)
         for name in ds.variables:
-            meta = FIELDS.get(str(name))
-            if meta is not None:
-                ds[name].attrs.update(units=meta.units, long_name=meta.long_name)
+            if str(name) in FIELDS:
+                ds[name].attrs.update(attributes(str(name), ndim, self.units))
         ds.attrs.update(attrs)
         return ds
 
@@ -212,23 +221,19 @@ def _new_store_dir(path: Path) -> Path:
     return tmp
 
 
-def _to_zarr_dir(ds: Any, folder: Path, chunk: int) -> None:
-    encoding = {
-        str(name): {"chunks": (chunk, *ds[name].shape[1:])}
-        for name in ds.variables
-        if ds[name].dims[:1] == ("time",)
-    }
+def _to_zarr_dir(ds: Any, folder: Path, chunk: int, compress: bool = True) -> None:
+    encoding = cf.zarr_encoding(ds, chunk, compress)
     with _quiet_zarr():
         ds.to_zarr(folder, mode="w", encoding=encoding, consolidated=True)
 
 
-def _to_zarr_atomic(ds: Any, path: Path, chunk: int) -> None:
+def _to_zarr_atomic(ds: Any, path: Path, chunk: int, compress: bool = True) -> None:
     """Write ``ds`` as a new Zarr store at ``path`` (built beside it, then moved in place)."""
     if path.exists() and not _is_store(path):
         raise FileExistsError(f"{path} exists and is not a Zarr store; not replacing it")
     tmp = _new_store_dir(path)
     try:
-        _to_zarr_dir(ds, tmp, chunk)
+        _to_zarr_dir(ds, tmp, chunk, compress)
         _replace_dir(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -264,11 +269,16 @@ class ZarrWriter:
     before_placing
         Called just before a new store replaces ``path`` (to remove what belonged to the old
         one, such as its checkpoint).
+    units
+        The units of the run (its variables' ``units`` attributes).
+    compress
+        Compress the store's arrays with zarr's default compressor (``False``: none).
     """
 
     def __init__(self, path: str | Path, grid: Any, attrs: dict[str, Any],
                  frames: int | None = None,
-                 before_placing: Callable[[], None] | None = None) -> None:
+                 before_placing: Callable[[], None] | None = None,
+                 units: Units = NONDIMENSIONAL, compress: bool = True) -> None:
         self.path = Path(path)
         self.grid = grid
         self._frames = 0
@@ -280,8 +290,8 @@ class ZarrWriter:
                                       "replacing it")
             self._building = _new_store_dir(self.path)
             try:
-                _to_zarr_dir(FrameRecorder(grid).dataset(attrs), self._building,
-                             _time_chunk(grid.shape))
+                _to_zarr_dir(FrameRecorder(grid, units).dataset(attrs), self._building,
+                             _time_chunk(grid.shape), compress)
             except BaseException:
                 self.discard()
                 raise
@@ -377,19 +387,22 @@ class ZarrWriter:
             zarr.consolidate_metadata(str(self._where))
 
 
-def write(ds: Any, path: str | Path) -> Path:
+def write(ds: Any, path: str | Path, compress: bool = True) -> Path:
     """Write ``ds`` to ``path`` atomically: a reader never sees a half-written result.
 
-    A path ending in ``.zarr`` gets a Zarr store (chunked along time), any other a netCDF file.
+    A path ending in ``.zarr`` gets a Zarr store (chunked along time, zarr's default
+    compressor), any other a netCDF file (zlib level 4, the layers chunked by frame,
+    :func:`grainflow.cf.netcdf_encoding`). ``compress=False`` writes them uncompressed.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if is_zarr(path):
-        _to_zarr_atomic(ds, path, _time_chunk(ds["u"].shape[1:]))
+        shape = ds["u"].shape[1:] if "u" in ds.variables else (1,)
+        _to_zarr_atomic(ds, path, _time_chunk(shape), compress)
         return path
     try:
         with atomic_file(path) as tmp:
-            ds.to_netcdf(tmp, engine=netcdf_engine())
+            ds.to_netcdf(tmp, engine=netcdf_engine(), encoding=cf.netcdf_encoding(ds, compress))
     except OSError as exc:
         raise OSError(exc.errno or errno.EIO, exc.strerror or one_line(exc), str(path)) from None
     except (RuntimeError, ValueError) as exc:  # the netCDF and HDF5 libraries' write errors

@@ -145,6 +145,26 @@ def _shape_text(shape: tuple[int, ...]) -> str:
     return str(tuple(int(k) for k in shape))
 
 
+def check_array(values: np.ndarray, where: str, shape: tuple[int, ...],
+                hint: str = "n + 1 nodes") -> np.ndarray:
+    """A NumPy array given in place of a file (:func:`load_npy`'s checks: real numbers of the
+    grid's ``shape``; and finite), as a float64 copy."""
+    values = np.asarray(values)
+    problem = _dtype_problem(values.dtype)
+    if problem is not None:
+        raise ScenarioError(f"{where}: the array holds {problem}; give real numbers")
+    if values.shape != tuple(shape):
+        raise ScenarioError(f"{where}: the array has shape {_shape_text(values.shape)}, the "
+                            f"grid needs {_shape_text(shape)} ({hint})")
+    out = np.array(values, dtype=np.float64)
+    bad = ~np.isfinite(out)
+    if bad.any():
+        index = tuple(int(k) for k in np.argwhere(bad)[0])
+        raise ScenarioError(f"{where}: the array is not finite at index {index} "
+                            f"(value {out[index]})")
+    return out
+
+
 def load_npy(path: Path, where: str, shape: tuple[int, ...],
              hint: str = "n + 1 nodes") -> np.ndarray:
     """A ``.npy`` array of the grid's ``shape``, as float64; the header is checked first.

@@ -23,6 +23,7 @@ from grainflow.cli.common import (
     check_animation_path,
     check_folder,
     check_output,
+    compress_option,
     exit_code,
     fail,
     guarded,
@@ -75,10 +76,12 @@ def main(ctx: click.Context) -> None:
               help="Also write an animation of every saved frame (.gif, or .mp4 with ffmpeg).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
+@compress_option
 @threads_option
 @one_line_os_errors
 def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: tuple[str, ...],
-        plot: Path | None, animate: Path | None, quiet: bool, overwrite: bool) -> None:
+        plot: Path | None, animate: Path | None, quiet: bool, overwrite: bool,
+        no_compress: bool) -> None:
     """Run SCENARIO (a .toml file or an example's name) and print a summary.
 
     With --out DIR.zarr, every saved frame is appended as it is made (readable while the run
@@ -98,7 +101,8 @@ def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: 
     check_animation_path(animate)
     if out is not None:
         refuse_existing([out], overwrite, resume)
-    ds = run_and_write(sc, out, quiet, sc.model, resume=resume, overwrite=overwrite)
+    ds = run_and_write(sc, out, quiet, sc.model, resume=resume, overwrite=overwrite,
+                       compress=not no_compress)
     if plot is not None:
         write_figure([ds], plot, title=sc.name)
     if animate is not None:
@@ -142,10 +146,11 @@ def models() -> None:
               show_default=True, help="Output folder.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
+@compress_option
 @threads_option
 @one_line_os_errors
 def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet: bool,
-            overwrite: bool) -> None:
+            overwrite: bool, no_compress: bool) -> None:
     """Run the shipped example NAME with its own defaults (or --list them)."""
     from grainflow.examples import list_examples
 
@@ -175,7 +180,7 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
             click.echo(f"  wrote {written}")
 
     results = workflows.run_models(scenarios, {m: out / f"{name}-{m}.nc" for m in names},
-                                   runner(quiet, overwrite), wrote)
+                                   runner(quiet, overwrite, not no_compress), wrote)
     for written in write_figure(list(results.values()), out / f"{name}.png", title=sc.name):
         click.echo(f"wrote {written}")
     growth = workflows.growth_figure(list(results.values()), out / f"{name}-growth.png", title)
@@ -222,8 +227,9 @@ def plot(result: Path, out: Path | None, animate: Path | None) -> None:
               show_default=True, help="Output folder.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
+@compress_option
 @one_line_os_errors
-def demo(out: Path, quiet: bool, overwrite: bool) -> None:
+def demo(out: Path, quiet: bool, overwrite: bool, no_compress: bool) -> None:
     """Run the demonstration: a pile growing under a conveyor, with both discrete models."""
     from grainflow.many.workflows import result_figures, run_models
 
@@ -232,7 +238,8 @@ def demo(out: Path, quiet: bool, overwrite: bool) -> None:
     refuse_existing([out / f"conveyor-{m}.nc" for m in names], overwrite)
     scenarios = {m: load_scenario("conveyor", {"model.name": m}) for m in names}
     results = run_models(scenarios, {m: out / f"conveyor-{m}.nc" for m in names},
-                         runner(quiet, overwrite), lambda m, ds, path: print_summary(ds, path))
+                         runner(quiet, overwrite, not no_compress),
+                         lambda m, ds, path: print_summary(ds, path))
     (fig,) = result_figures(list(results.values()), out / "conveyor.png",
                             title="A pile under a conveyor: mass-conserving variant and the "
                                   "paper's equations")
@@ -249,10 +256,11 @@ def demo(out: Path, quiet: bool, overwrite: bool) -> None:
               help="Override a scenario key for every model, e.g. --set grid.n=100.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
+@compress_option
 @threads_option
 @one_line_os_errors
 def compare(scenario: str, models_: str, out: Path, sets: tuple[str, ...], quiet: bool,
-            overwrite: bool) -> None:
+            overwrite: bool, no_compress: bool) -> None:
     """Run several models on SCENARIO (a .toml file or an example's name) and compare them."""
     from grainflow.errors import ScenarioError
     from grainflow.many.compare import (
@@ -279,7 +287,8 @@ def compare(scenario: str, models_: str, out: Path, sets: tuple[str, ...], quiet
     check_folder(out, f"--out {out}")
     refuse_existing([_result_path(out, base.name, m) for m in scenarios], overwrite)
     results = run_models(scenarios, {m: _result_path(out, base.name, m) for m in scenarios},
-                         runner(quiet, overwrite), lambda m, ds, path: print_summary(ds, path))
+                         runner(quiet, overwrite, not no_compress),
+                         lambda m, ds, path: print_summary(ds, path))
     for line in comparison_rows(results):
         click.echo(line)
     fig = plot_comparison(results, figure_path(out, base.name), title=base.title)
@@ -297,15 +306,17 @@ def compare(scenario: str, models_: str, out: Path, sets: tuple[str, ...], quiet
               help="Worker processes of the local cluster (default: the cores, at most one per "
                    "run).")
 @click.option("--quiet", "-q", is_flag=True, help="No line per finished run.")
+@compress_option
 @one_line_os_errors
 def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None,
-          quiet: bool) -> None:
+          quiet: bool, no_compress: bool) -> None:
     """Run a base scenario over a grid of parameters (a sweep file) as Dask tasks.
 
     The sweep file names the base scenario and the keys to vary:
     base = "pile.toml" and a [vary] table such as "model.beta" = [0.5, 1, 2]. Runs whose
     result already exists in --out are not run again, so an interrupted sweep resumes.
     """
+    from grainflow.cf import command_line
     from grainflow.errors import ScenarioError, SimulationError
     from grainflow.many.sweeps import Sweep, run_sweep
 
@@ -328,7 +339,8 @@ def sweep(sweep_file: str, out: Path, scheduler: str | None, workers: int | None
         click.echo(f"[{done}/{total}] {values}: {what}", err=True)
 
     try:
-        index = run_sweep(spec, out, scheduler=scheduler, workers=workers, on_result=report)
+        index = run_sweep(spec, out, scheduler=scheduler, workers=workers, on_result=report,
+                          compress=not no_compress, history=command_line())
     except ScenarioError as exc:
         fail(str(exc))
     except SimulationError as exc:

@@ -61,6 +61,14 @@ overwrite_option = click.option(
 )
 
 
+#: ``--no-compress`` for every command that writes results.
+compress_option = click.option(
+    "--no-compress", "no_compress", is_flag=True,
+    help="Write results uncompressed (default: netCDF with zlib level 4, chunked by frame; "
+         "Zarr with its default compressor).",
+)
+
+
 def refuse_existing(paths: list[Path], overwrite: bool, resume: bool = False) -> None:
     """Refuse, before anything runs, results that exist and may not be replaced."""
     from grainflow.errors import ScenarioError
@@ -198,15 +206,16 @@ threads_option = click.option(
 
 
 def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
-                  resume: bool = False, overwrite: bool = False) -> Any:
+                  resume: bool = False, overwrite: bool = False, compress: bool = True) -> Any:
     """Run a scenario with progress output; write the result to ``out`` (the frames of a run
-    that fails to ``NAME.partial.nc`` beside a ``.nc``).
+    that fails to ``NAME.partial.nc`` beside a ``.nc``), compressed unless ``compress`` is
+    false, with the command line as its ``history``.
 
     A ``.zarr`` ``out`` is written frame by frame, with checkpoints; ``resume`` continues it.
     """
     import math
 
-    from grainflow import threads
+    from grainflow import cf, threads
     from grainflow.errors import ScenarioError, SimulationError
     from grainflow.run.simulation import simulate
 
@@ -221,7 +230,8 @@ def run_and_write(scenario: Any, out: Path | None, quiet: bool, label: str,
     progress = Progress(scenario.run.t_end, quiet, label)
     try:
         ds = simulate(scenario, on_frame=progress.frame, on_progress=progress.step, out=out,
-                      resume=resume, overwrite=overwrite)
+                      resume=resume, overwrite=overwrite, compress=compress,
+                      history=cf.command_line())
     except ScenarioError as exc:
         progress.close()
         fail(str(exc).replace(" (overwrite=True in Python)", ""))
@@ -283,10 +293,12 @@ def study_options(command: Any) -> Any:
     return one_line_os_errors(command)
 
 
-def runner(quiet: bool, overwrite: bool) -> Callable[[Any, Path | None, str], Any]:
+def runner(quiet: bool, overwrite: bool, compress: bool = True
+           ) -> Callable[[Any, Path | None, str], Any]:
     """:func:`run_and_write` as the ``run`` of :func:`grainflow.many.workflows.run_models`."""
     def run(scenario: Any, path: Path | None, label: str) -> Any:
-        return run_and_write(scenario, path, quiet, label, overwrite=overwrite)
+        return run_and_write(scenario, path, quiet, label, overwrite=overwrite,
+                             compress=compress)
 
     return run
 

@@ -62,8 +62,10 @@ def summary_row(ds: Any) -> dict[str, Any]:
 
 
 def run_member(scenario: Scenario, out: str | None = None, keep: bool = False,
-               threads: int = 1) -> dict[str, Any]:
-    """Run one scenario and summarise it: the body of every task of :func:`run_many`.
+               threads: int = 1, compress: bool = True,
+               history: str | None = None) -> dict[str, Any]:
+    """Run one scenario and summarise it: the body of every task of :func:`run_many`
+    (``compress`` and ``history`` are :func:`~grainflow.run.simulation.simulate`'s).
 
     Never raises for a run that fails: the returned row has ``status`` ``"failed"``
     (:class:`~grainflow.errors.SimulationError`, with the frames saved before the failure
@@ -86,7 +88,7 @@ def run_member(scenario: Scenario, out: str | None = None, keep: bool = False,
         with threads_mod.using(threads), dask.config.set(scheduler="synchronous"):
             # the sweep owns its runs' files: an unfinished result is run again
             ds = simulate(scenario, out=out, resume=out is not None and is_zarr(out),
-                          overwrite=True)
+                          overwrite=True, compress=compress, history=history)
         row = summary_row(ds)
     except SimulationError as exc:
         ds = exc.partial
@@ -149,6 +151,8 @@ def run_many(
     errors: Sequence[str] | None = None,
     on_result: Callable[[int, dict[str, Any]], None] | None = None,
     client: Any = None,
+    compress: bool = True,
+    history: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run many scenarios as Dask tasks; return one summary row per scenario, in order.
 
@@ -175,6 +179,8 @@ def run_many(
     client
         A connected :class:`dask.distributed.Client` to use instead of ``scheduler`` and
         ``workers`` (the caller closes it).
+    compress, history
+        How each result is written (see :func:`~grainflow.run.simulation.simulate`).
 
     Returns
     -------
@@ -200,7 +206,8 @@ def run_many(
         path = paths[i]
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
-        return scenarios[i], None if path is None else str(path), keep, threads
+        return (scenarios[i], None if path is None else str(path), keep, threads, compress,
+                history)
 
     if todo and scheduler == INLINE and client is None:
         for i in todo:

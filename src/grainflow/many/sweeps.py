@@ -300,6 +300,8 @@ def run_sweep(
     workers: int | None = None,
     on_result: Callable[[Member, dict[str, Any], int, int], None] | None = None,
     index_every: float = 5.0,
+    compress: bool = True,
+    history: str | None = None,
 ) -> Any:
     """Run every member of a sweep; write ``out_dir/sweep.nc`` and one result per run.
 
@@ -315,6 +317,8 @@ def run_sweep(
         Called with ``(member, row, done, total)`` as each run finishes.
     index_every
         Rewrite the index at most this often (seconds) while the sweep goes, and at the end.
+    compress, history
+        How the results are written (see :func:`~grainflow.run.simulation.simulate`).
 
     Returns
     -------
@@ -353,7 +357,7 @@ def run_sweep(
                     client, cluster = client_for(scheduler, workers, pending)
             with outputs.claimed(out_dir / "sweep.nc"):  # one sweep writes a folder at a time
                 return _run_sweep(sweep, out_dir, members, valid, outs, client, on_result,
-                                  index_every)
+                                  index_every, {"compress": compress, "history": history})
         except Interrupted as exc:  # before the runs started, or between two of them
             name = signal.Signals(exc.signum).name
             raise SimulationError(f"sweep interrupted by {name}", signal=exc.signum) from None
@@ -383,7 +387,7 @@ def _tidy(outs: Sequence[str | Path | None]) -> None:
 def _run_sweep(sweep: Sweep, out_dir: Path, members: list[Member], valid: list[Member],
                outs: list[str | Path | None], client: Any,
                on_result: Callable[[Member, dict[str, Any], int, int], None] | None,
-               index_every: float) -> Any:
+               index_every: float, how: dict[str, Any]) -> Any:
     """The body of :func:`run_sweep`, once the cluster (if any) is connected."""
     from grainflow.io import write
     from grainflow.many.cluster import Interrupted
@@ -418,7 +422,7 @@ def _run_sweep(sweep: Sweep, out_dir: Path, members: list[Member], valid: list[M
     stopped: int | None = None
     try:
         run_many(scenarios, outs, scheduler=INLINE if client is None else None, errors=errors,
-                 on_result=record, client=client)
+                 on_result=record, client=client, **how)
     except Interrupted as exc:  # the index is written all the same
         stopped = exc.signum
     index = _index(sweep, members, rows, out_dir)

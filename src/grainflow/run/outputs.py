@@ -32,6 +32,7 @@ __all__ = [
     "claimed",
     "refuse_existing",
     "resume_point",
+    "stored_history",
     "stored_resumes",
     "stored_status",
 ]
@@ -67,6 +68,17 @@ def stored_status(path: Path) -> str | None:
         return str(group.attrs.get("status", ""))
     except Exception:  # not a readable store: treat as absent
         return None
+
+
+def stored_history(path: Path) -> str:
+    """The CF ``history`` attribute of the Zarr store ``path`` (``""`` if it has none)."""
+    import zarr
+
+    try:
+        group = zarr.open_group(str(path), mode="r", use_consolidated=False)
+        return str(group.attrs.get("history", ""))
+    except Exception:
+        return ""
 
 
 def stored_resumes(path: Path) -> int:

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow import limits
+from grainflow import cf, limits
 from grainflow.errors import ScenarioError, SimulationError, one_line
 from grainflow.io import FrameRecorder, ZarrWriter, is_zarr, partial_path, write
 from grainflow.models import MODELS
@@ -139,7 +139,7 @@ class Simulation:
 
 
 def simulate(
-    scenario: Scenario | str,
+    scenario: Scenario | str | Path,
     model: str | None = None,
     *,
     on_frame: Callable[[float, dict[str, float]], None] | None = None,
@@ -148,13 +148,16 @@ def simulate(
     resume: bool = False,
     checkpoint_every: float | None = None,
     overwrite: bool = False,
+    compress: bool = True,
+    history: str | None = None,
 ) -> Any:
     """Run a scenario to its end time (or its static state).
 
     Parameters
     ----------
     scenario
-        A :class:`~grainflow.scenarios.Scenario`, or the path of a scenario file.
+        A :class:`~grainflow.scenarios.Scenario`, the path of a scenario file, or the name of
+        a shipped example (``"conveyor"``, see ``grainflow example --list``).
     model
         Run this registered model instead of the scenario's ``[model] name``.
     on_frame
@@ -179,6 +182,12 @@ def simulate(
     overwrite
         Replace a result that ``out`` already holds. A netCDF result is replaced only by a
         complete one; a Zarr store only once the new run has made its first frame.
+    compress
+        Compress ``out``: zlib level 4, chunked by frame, for netCDF; zarr's default
+        compressor for Zarr (:mod:`grainflow.cf`). ``False`` writes it uncompressed.
+    history
+        The command that made the result, for its CF ``history`` attribute (default:
+        ``grainflow.simulate('NAME') in`` this process's command line).
 
     Returns
     -------
@@ -208,7 +217,7 @@ def simulate(
     between threads without reductions across them.
     """
     if not isinstance(scenario, Scenario):
-        scenario = Scenario.from_toml(scenario)
+        scenario = _load(scenario)
     if model is not None:  # validated as the scenario's own name, with a suggestion
         scenario = scenario.with_overrides({"model.name": model})
     path = Path(out) if out is not None else None
@@ -223,6 +232,9 @@ def simulate(
         limits.check_run(math.prod(scenario.grid.shape), scenario.grid_label,
                          frames_in_memory=len(scenario.run.save_times))
     run = _Run(scenario, path, every, on_frame, on_progress)
+    if history is None:
+        history = f"grainflow.simulate({scenario.name!r}) in {cf.command_line()}"
+    run.compress, run.history = compress, cf.history_line(history)
     if path is None:
         return run.go(None)
     outputs.refuse_existing(path, resume=resume, overwrite=overwrite)
@@ -262,10 +274,13 @@ class _Run:
         self.resumed = 0
         self.start = time.perf_counter()
         self.checkpoints: Checkpoints | None = None
+        self.compress = True
+        self.history = ""
 
     def attrs(self, wall: float, outcome: Outcome | None, status: str) -> dict[str, Any]:
         a = _attrs(self.scenario, self.sim.model, self.sim.state, self.wall0 + wall, outcome,
                    status)
+        a["history"] = self.history
         if self.zarr_out:
             a["resumed"] = self.resumed
         return a
@@ -285,6 +300,9 @@ class _Run:
             mass0 = ckpt.mass0
             self.wall0 = ckpt.wall_seconds
             self.resumed = outputs.stored_resumes(path) + 1
+            earlier = outputs.stored_history(path)  # CF: the newest line last
+            if earlier:
+                self.history = f"{earlier}\n{self.history}"
         _announce(self.scenario, sim.model, sim.state, sim.control, sim.source)
         try:
             if path is not None and self.zarr_out:
@@ -292,9 +310,10 @@ class _Run:
                     path, sim.grid, self.attrs(0.0, None, "running"),
                     frames=ckpt.frames if ckpt is not None else None,
                     before_placing=lambda: checkpoint_path(path).unlink(missing_ok=True),
+                    units=self.scenario.units, compress=self.compress,
                 )
             else:
-                sink = FrameRecorder(sim.grid)
+                sink = FrameRecorder(sim.grid, self.scenario.units)
         except (OSError, ValueError) as exc:
             raise ScenarioError(f"{path}: cannot write the result ({one_line(exc)})") from None
         self.output = FrameOutput(sim.grid, sink, self.on_frame, mass0)
@@ -358,7 +377,7 @@ class _Run:
             return _open_lazy(path)
         ds = sink.dataset(final)
         if path is not None:
-            write(ds, path)
+            write(ds, path, self.compress)
             partial_path(path).unlink(missing_ok=True)  # an older failed attempt's frames
         return ds
 
@@ -388,7 +407,7 @@ class _Run:
             if path is not None and len(sink):
                 target = partial_path(path)
                 try:
-                    write(partial, target)
+                    write(partial, target, self.compress)
                     written = target
                 except OSError as exc:
                     message += (f"; its {len(sink)} saved frames could not be written to "
@@ -403,9 +422,19 @@ def _attrs(scenario: Scenario, model: Any, state: RunState, wall: float, outcome
     grid = scenario.grid
     p = scenario.params
     static_time = outcome.static_time if outcome and outcome.static_time is not None else math.nan
+    units = scenario.units
+    scales = ({"length_units": units.length, "time_units": units.time} if units.dimensional
+              else {"length_scale": "L: the scenario's length unit (no [units] given)",
+                    "time_scale": "T: the scenario's time unit (no [units] given)"})
     return {
+        "Conventions": cf.CONVENTIONS,
+        "title": scenario.title,
+        "source": f"grainflow {__version__}, model {model.name}",
+        "references": cf.REFERENCES,
+        **scales,
         "model": model.name,
         "alpha": p.alpha,
+        "repose_angle": scenario.repose_angle,
         "beta": p.beta,
         "gamma": p.gamma,
         "s": p.s,
@@ -460,6 +489,16 @@ def _duration(seconds: float) -> str:
         if seconds >= 2 * scale:
             return f"{seconds / scale:.2g} {unit}"
     return f"{seconds:.2g} s"
+
+
+def _load(target: str | Path) -> Scenario:
+    """The scenario of a file, or of a shipped example named ``target``."""
+    from grainflow.examples import example_path
+
+    path = Path(target)
+    if not path.exists() and not str(target).endswith(".toml") and path.name == str(target):
+        path = example_path(str(target))
+    return Scenario.from_toml(path)
 
 
 def _open_lazy(path: Path) -> Any:

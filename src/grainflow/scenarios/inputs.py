@@ -4,6 +4,8 @@ A field (``[initial] u``, ``[source] f``) is an expression in the grid's coordin
 ``t`` for the source), evaluated by :mod:`grainflow.scenarios.expressions`, a number, or the
 path of a ``.npy`` / ``.nc`` file; a mask (``[grid] table``, ``walls``) is an expression in
 ``x, y``, a number or a ``.npy`` / ``.png`` file. Files are read by :mod:`grainflow.readers`.
+From Python, a NumPy array of the grid's shape may stand for a field or a mask
+(:meth:`grainflow.scenarios.Scenario.from_dict`); it is checked as a file's values are.
 """
 
 from __future__ import annotations
@@ -94,7 +96,13 @@ def evaluate_field(text: str, grid: Grid, where: str, extra: Mapping[str, float]
     return evaluate(text, env, where, shape=grid.shape)
 
 
+def _hint(grid: Grid) -> str:
+    return "ny + 1 rows, nx + 1 columns" if isinstance(grid, Grid2D) else "n + 1 nodes"
+
+
 def load_field(spec: Any, grid: Grid, base_dir: Path, where: str) -> np.ndarray:
+    if isinstance(spec, np.ndarray):
+        return readers.check_array(spec, where, grid.shape, _hint(grid))
     if isinstance(spec, int | float):
         return np.full(grid.shape, float(spec))
     path = Path(spec)
@@ -106,7 +114,10 @@ def load_field(spec: Any, grid: Grid, base_dir: Path, where: str) -> np.ndarray:
 
 
 def read_mask(spec: Any, grid: Grid2D, base_dir: Path, where: str) -> np.ndarray:
-    """A boolean mask from an expression in x, y, a number, a .npy file or a .png image."""
+    """A boolean mask from an expression in x, y, a number, a .npy file, a .png image or an
+    array (true where it is not 0)."""
+    if isinstance(spec, np.ndarray):
+        return readers.check_array(spec, where, grid.shape, _hint(grid)) != 0.0
     if isinstance(spec, int | float):
         return np.full(grid.shape, bool(spec))
     text = str(spec).strip()

@@ -1,21 +1,25 @@
 """A scenario: what to run, on which table, from which initial state.
 
 A scenario is a TOML file with the sections ``[model]``, ``[grid]``, ``[initial]``,
-``[source]`` and ``[run]`` (see :data:`~grainflow.scenarios.schema.SCHEMA`, which is also the
-reference of every key). Values that describe fields are expressions in ``x`` (and ``t`` for
-the source), evaluated by :mod:`grainflow.scenarios.expressions`, or paths to ``.npy`` /
-``.nc`` files (:mod:`grainflow.scenarios.inputs`). Every problem is reported as a
+``[source]``, ``[run]`` and, optionally, ``[units]`` (see
+:data:`~grainflow.scenarios.schema.SCHEMA`, which is also the reference of every key).
+Values that describe fields are expressions in ``x`` (and ``t`` for the source),
+evaluated by :mod:`grainflow.scenarios.expressions`, or paths to ``.npy`` / ``.nc`` files
+(:mod:`grainflow.scenarios.inputs`). Every problem is reported as a
 :class:`~grainflow.errors.ScenarioError` with one line saying what is wrong and where.
 
 A :class:`Scenario` holds its validated keys twice: as plain dictionaries (:attr:`data`, what
 :meth:`to_dict` and :meth:`to_toml` write back) and as typed, frozen sections
 (:attr:`sections`). Its grid, initial layers and source are computed once, when the scenario
-is validated, and kept.
+is validated, and kept. From Python, :meth:`Scenario.from_dict` also takes NumPy arrays for
+the initial layers, the source, the table and the walls (checked as the values of a file
+are); :meth:`Scenario.to_toml` records such an array by its shape, type and digest.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -42,13 +46,14 @@ from grainflow.scenarios.inputs import (
     looks_like_path,
     read_mask,
 )
-from grainflow.scenarios.schema import MAX_FRAMES, suggest, validate
+from grainflow.scenarios.schema import ARRAY_TAG, MAX_FRAMES, suggest, validate
 from grainflow.scenarios.tableedge import edge_fractions
 from grainflow.scenarios.tomlio import dump_toml, parse_toml, read_toml
+from grainflow.units import Units
 
 __all__ = [
     "GridSection", "InitialSection", "Meta", "ModelSection", "RunSection", "RunSpec", "Scenario",
-    "Sections", "SourceSection", "parse_overrides",
+    "Sections", "SourceSection", "UnitsSection", "parse_overrides",
 ]
 
 
@@ -62,7 +67,8 @@ class ModelSection:
     """``[model]``: which model, with which parameters."""
 
     name: str
-    alpha: float
+    alpha: float | None
+    repose_angle: float | None
     beta: float
     gamma: float
     s: float
@@ -114,6 +120,14 @@ class RunSection:
 
 
 @dataclass(frozen=True)
+class UnitsSection:
+    """``[units]``: the length and time units (symbols), or ``None`` for a nondimensional run."""
+
+    length: str | None
+    time: str | None
+
+
+@dataclass(frozen=True)
 class Meta:
     """The scenario's ``title`` and ``description`` (top-level keys)."""
 
@@ -130,6 +144,7 @@ class Sections:
     initial: InitialSection
     source: SourceSection
     run: RunSection
+    units: UnitsSection
     meta: Meta
 
     @classmethod
@@ -138,7 +153,7 @@ class Sections:
         kinds = {f.name: f.type for f in fields(cls)}
         typed = {
             "model": ModelSection, "grid": GridSection, "initial": InitialSection,
-            "source": SourceSection, "run": RunSection,
+            "source": SourceSection, "run": RunSection, "units": UnitsSection,
         }
         assert set(typed) | {"meta"} == set(kinds)
         built: dict[str, Any] = {
@@ -223,10 +238,13 @@ class Scenario:
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with dotted keys replaced, e.g. ``{"model.beta": 2.0}``."""
         data = self.to_dict()
-        # the two ways of giving the saved times replace each other
-        for given, other in (("run.save_at", "save_every"), ("run.save_every", "save_at")):
-            if given in overrides and f"run.{other}" not in overrides:
-                data.get("run", {}).pop(other, None)
+        # the two ways of giving the saved times, and the slope, replace each other
+        for given, other in (("run.save_at", "run.save_every"), ("run.save_every", "run.save_at"),
+                             ("model.alpha", "model.repose_angle"),
+                             ("model.repose_angle", "model.alpha")):
+            if given in overrides and other not in overrides:
+                section, _, key = other.partition(".")
+                data.get(section, {}).pop(key, None)
         # another model: the stencil's directions are a key of the discrete models only
         name = overrides.get("model.name")
         if (name in MODELS and MODELS[name].kind != "discrete"
@@ -246,12 +264,21 @@ class Scenario:
             if section == "meta":
                 out.update(copy.deepcopy(body))
                 continue
-            out[section] = {k: copy.deepcopy(v) for k, v in body.items() if v is not None}
+            kept = {k: copy.deepcopy(v) for k, v in body.items() if v is not None}
+            if kept or section != "units":  # no [units]: a nondimensional run
+                out[section] = kept
         return out
 
     def to_toml(self) -> str:
-        """The scenario as TOML text (round-trips through :meth:`from_text`)."""
-        return dump_toml(self.to_dict())
+        """The scenario as TOML text (round-trips through :meth:`from_text`, but for an array
+        given in Python, written as ``"<array 21x21 float64 sha256:...>"``)."""
+        data = self.to_dict()
+        for body in data.values():
+            if isinstance(body, dict):
+                for key, value in body.items():
+                    if isinstance(value, np.ndarray):
+                        body[key] = _array_text(value)
+        return dump_toml(data)
 
     # derived objects ---------------------------------------------------------------------
     @cached_property
@@ -271,6 +298,20 @@ class Scenario:
         return self.sections.model.name
 
     @property
+    def units(self) -> Units:
+        """The units of the run (``[units]``; nondimensional without it)."""
+        u = self.sections.units
+        return Units(u.length, u.time)
+
+    @property
+    def repose_angle(self) -> float:
+        """The angle of repose in degrees, ``atan(alpha)`` (or ``[model] repose_angle``)."""
+        m = self.sections.model
+        if m.repose_angle is not None:
+            return m.repose_angle
+        return math.degrees(math.atan(self.params.alpha))
+
+    @property
     def params(self) -> Params:
         """The model parameters."""
         m = self.sections.model
@@ -282,8 +323,10 @@ class Scenario:
                 f"(discrete, discrete-conservative on a 2-D table), not for {m.name!r} on "
                 f"{'a 2-D' if two_d else 'a 1-D'} table"
             )
+        alpha = m.alpha if m.repose_angle is None else math.tan(math.radians(m.repose_angle))
+        assert alpha is not None  # the schema gives it its default
         try:
-            return Params(alpha=m.alpha, beta=m.beta, gamma=m.gamma, s=m.s,
+            return Params(alpha=alpha, beta=m.beta, gamma=m.gamma, s=m.s,
                           gradient=m.gradient,
                           directions=4 if directions is None else directions)
         except ScenarioError as exc:
@@ -454,6 +497,13 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
             value = str(Path(value).expanduser().absolute())  # a file named here: from here
         out[key.strip()] = value
     return out
+
+
+def _array_text(values: np.ndarray) -> str:
+    """How :meth:`Scenario.to_toml` records an array: its shape, type and SHA-256 digest."""
+    digest = hashlib.sha256(np.ascontiguousarray(values).tobytes()).hexdigest()[:32]
+    shape = "x".join(str(k) for k in values.shape)
+    return f"{ARRAY_TAG}{shape} {values.dtype} sha256:{digest}>"
 
 
 def _listed(value: Any) -> str:

@@ -11,10 +11,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from grainflow.errors import ScenarioError, did_you_mean
 from grainflow.models import MODELS
+from grainflow.units import LENGTH_UNITS, TIME_UNITS, canonical
 
-__all__ = ["MAX_FRAMES", "SCHEMA", "TOP_LEVEL", "Key", "suggest", "validate"]
+__all__ = ["ARRAY_TAG", "MAX_FRAMES", "SCHEMA", "TOP_LEVEL", "Key", "suggest", "validate"]
 
 
 def suggest(name: str, options: list[str]) -> str:
@@ -35,7 +38,10 @@ class Key:
 SCHEMA: dict[str, dict[str, Key]] = {
     "model": {
         "name": Key("str", "discrete", "model to run: " + ", ".join(MODELS)),
-        "alpha": Key("number", 1.0, "critical slope (tangent of the angle of repose), > 0"),
+        "alpha": Key("number", None, "critical slope (tangent of the angle of repose), > 0; "
+                     "default 1 (45 degrees)"),
+        "repose_angle": Key("number", None, "angle of repose in degrees, in (0, 90), instead "
+                            "of alpha (alpha = tan of it)"),
         "beta": Key("number", 1.0, "transport coefficient of the rolling layer, >= 0"),
         "gamma": Key("number", 1.0, "exchange rate between the layers, > 0"),
         "s": Key("number", 1.0, "grain speed of the BCRE model (1.1), > 0"),
@@ -76,8 +82,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "positive", 60.0, "wall-clock seconds between checkpoints (runs written to .zarr)"
         ),
     },
+    "units": {
+        "length": Key("str", None, "unit of every length (and height) of the scenario: "
+                      + ", ".join(LENGTH_UNITS) + "; without [units] the run is "
+                      "nondimensional"),
+        "time": Key("str", None, "unit of every time of the scenario: " + ", ".join(TIME_UNITS)),
+    },
 }
 TOP_LEVEL = {"title": "a one-line title", "description": "what the scenario shows"}
+#: How a NumPy array given in Python is written in a scenario's TOML text (by its digest).
+ARRAY_TAG = "<array "
 #: Most saved frames of a run (from save_every or save_at).
 MAX_FRAMES = 100_000
 
@@ -106,6 +120,14 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
         if not isinstance(value, str):
             raise ScenarioError(f"{where} must be a string, got {_shown(value)}")
         return value
+    if key.kind in ("field", "mask") and isinstance(value, np.ndarray):
+        copy = np.array(value)  # the caller's array may change; the scenario's does not
+        copy.flags.writeable = False
+        return copy
+    if isinstance(value, str) and value.startswith(ARRAY_TAG):
+        raise ScenarioError(f"{where} = {_shown(value)} stands for an array given in Python, "
+                            "which a scenario file cannot hold: save it (numpy.save) and give "
+                            "the .npy path")
     if key.kind == "field":
         if isinstance(value, bool) or not isinstance(value, str | int | float):
             raise ScenarioError(f"{where} must be an expression string, a number or a path")
@@ -179,4 +201,44 @@ def validate(data: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
     for name in TOP_LEVEL:
         if name in data:
             out.setdefault("meta", {})[name] = data[name]
+    _resolve_angle(out["model"], origin)
+    _resolve_units(out["units"], origin)
     return out
+
+
+def _resolve_angle(model: dict[str, Any], origin: str) -> None:
+    """``alpha`` from ``repose_angle`` (``alpha = tan(angle)``) or its default of 1; one line
+    for both given, or an angle outside (0, 90) degrees. The angle is kept, ``alpha`` left
+    ``None`` (so the scenario is written back as it was given)."""
+    angle = model["repose_angle"]
+    if angle is None:
+        if model["alpha"] is None:
+            model["alpha"] = 1.0
+        return
+    where = f"{origin} [model]"
+    if model["alpha"] is not None:
+        raise ScenarioError(f"{where}: give alpha or repose_angle, not both (alpha is the "
+                            f"tangent of the angle: tan({angle:g} degrees) = "
+                            f"{math.tan(math.radians(angle)):.6g})")
+    if not 0.0 < angle < 90.0:
+        raise ScenarioError(f"{where} repose_angle must lie in (0, 90) degrees, got {angle:g}")
+
+
+def _resolve_units(units: dict[str, Any], origin: str) -> None:
+    """The ``[units]`` section's names as the symbols results are written with (``"metre"``
+    -> ``"m"``); one line for an unknown unit, or one of the two given without the other."""
+    where = f"{origin} [units]"
+    given = [k for k in ("length", "time") if units[k] is not None]
+    if len(given) == 1:
+        other = "time" if given[0] == "length" else "length"
+        example = 'time = "s"' if other == "time" else 'length = "m"'
+        raise ScenarioError(f"{where}: give both length and time (missing {other}, e.g. "
+                            f"{example})")
+    for key, table in (("length", LENGTH_UNITS), ("time", TIME_UNITS)):
+        if units[key] is None:
+            continue
+        symbol = canonical(units[key], table)
+        if symbol is None:
+            raise ScenarioError(f"{where} {key} = {_shown(units[key])} is not a {key} unit "
+                                f"grainflow knows ({', '.join(table)})")
+        units[key] = symbol

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.fields import label
+from grainflow.fields import label, unit
 from grainflow.viz.common import agg, pick_frames, save_figure
 
 __all__ = ["plot_comparison"]
@@ -50,7 +50,7 @@ def plot_comparison(results: Mapping[str, Any], path: str | Path, title: str = "
         first_ax = first_ax or ax
         _profile_panel(ax, m, results[m], picks_t, cmap)
         if c == 0:
-            ax.set_ylabel("height [L]  (solid: u+v, dashed: u)")
+            ax.set_ylabel(f"height [{unit('u', results[m])}]  (solid: u+v, dashed: u)")
             handles, labels = ax.get_legend_handles_labels()
             fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.035),
                        ncol=min(len(labels), max(3, int(width / 1.6))), fontsize=8,
@@ -108,7 +108,7 @@ def _profile_panel(ax: Any, m: str, ds: Any, picks_t: np.ndarray, cmap: Any) -> 
     if float(ds["inflow"].values[-1]) > 0:
         rose += " (poured)"
     ax.set_title(f"{m}\n{rose}", fontsize=10)
-    ax.set_xlabel(label("x"))
+    ax.set_xlabel(label("x", ds))
 
 
 def _max_height_panel(ax2: Any, results: Mapping[str, Any]) -> None:
@@ -121,6 +121,7 @@ def _max_height_panel(ax2: Any, results: Mapping[str, Any]) -> None:
     h0s = {round(float(ds["max_height"].values[0]), 12) for ds in results.values()}
     for h0 in h0s:
         ax2.axhline(h0, color="0.4", lw=0.7, ls=":")
-    ax2.set_xlabel(label("time"))
-    ax2.set_ylabel(label("max_height"))
+    first = next(iter(results.values()))
+    ax2.set_xlabel(label("time", first))
+    ax2.set_ylabel(label("max_height", first))
     ax2.legend(fontsize=8, loc="best", title="dotted: initial max(u+v)", title_fontsize=8)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.fields import label
+from grainflow.fields import label, unit
 from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
@@ -107,14 +107,14 @@ def plot_maps(ds: Any, path: str | Path, times: Sequence[float] | None = None,
         image = ax2.imshow(vs[i], origin="lower", extent=extent, cmap="Reds", vmin=0.0,
                            vmax=vtop, interpolation="nearest")
         ax2.set_title(f"max v = {float(vs[i].max()):.3g}", fontsize=9)
-        ax2.set_xlabel(label("x"))
+        ax2.set_xlabel(label("x", ds))
         if c == 0:
-            ax.set_ylabel(label("y"))
-            ax2.set_ylabel(label("y"))
+            ax.set_ylabel(label("y", ds))
+            ax2.set_ylabel(label("y", ds))
     fig.colorbar(ScalarMappable(Normalize(0, umax), cmap="copper"), ax=axes[0, :].tolist(),
-                 label=label("u"), shrink=0.9)
+                 label=label("u", ds), shrink=0.9)
     if image is not None:
-        fig.colorbar(image, ax=axes[1, :].tolist(), label=label("v"), shrink=0.9)
+        fig.colorbar(image, ax=axes[1, :].tolist(), label=label("v", ds), shrink=0.9)
     fig.suptitle(heading(ds, title, width=None), fontsize=10)
     return save_figure(fig, path)
 
@@ -173,8 +173,8 @@ def plot_sections(ds: Any, path: str | Path, centre: tuple[float, float] | None 
         ax.plot(r, along_axes, color=color, lw=1.4, label=f"axes, t={float(t[i]):.3g}")
         ax.plot(r, along_diag, color=color, lw=1.4, ls="--",
                 label=f"diagonals, t={float(t[i]):.3g}")
-    ax.set_xlabel(f"distance from ({centre[0]:.3g}, {centre[1]:.3g}) [L]")
-    ax.set_ylabel(label("u"))
+    ax.set_xlabel(f"distance from ({centre[0]:.3g}, {centre[1]:.3g}) [{unit('x', ds)}]")
+    ax.set_ylabel(label("u", ds))
     ax.legend(fontsize=7, ncol=2)
     ax.set_title(heading(ds, title, width=None), fontsize=10)
     return save_figure(fig, path)
@@ -213,10 +213,10 @@ def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: 
     img_u = ax.imshow(_relief(us[0], umax, dx), origin="lower", extent=extent)
     img_v = ax2.imshow(vs[0], origin="lower", extent=extent, cmap="Reds", vmin=0.0, vmax=vtop,
                        interpolation="nearest")
-    fig.colorbar(img_v, ax=ax2, label=label("v"), shrink=0.8)
+    fig.colorbar(img_v, ax=ax2, label=label("v", ds), shrink=0.8)
     for a in (ax, ax2):
-        a.set_xlabel(label("x"))
-    ax.set_ylabel(label("y"))
+        a.set_xlabel(label("x", ds))
+    ax.set_ylabel(label("y", ds))
     suptitle = fig.suptitle("", fontsize=10)
     head = heading(ds, title, width=None)
     def update(i: int) -> list[Any]:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.fields import label
+from grainflow.fields import label, unit
 from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
@@ -90,15 +90,15 @@ def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
             ax.plot(x, u, color=color, lw=1.0, ls="--")
             ax.plot(x, h, color=color, lw=1.4, label=f"u+v, t={times[i]:.3g}")
         ax.set_title(f"{ds.attrs.get('model', '')}")
-        ax.set_xlabel(label("x"))
-        ax.set_ylabel("height [L] (dashed: u, solid: u+v)")
+        ax.set_xlabel(label("x", ds))
+        ax.set_ylabel(f"height [{unit('u', ds)}] (dashed: u, solid: u+v)")
         ax.legend(fontsize=7, loc="upper right")
-        ax2.plot(times, ds["max_height"].values, label=label("max_height"))
-        ax2.set_xlabel(label("time"))
-        ax2.set_ylabel(label("max_height"))
+        ax2.plot(times, ds["max_height"].values, label=label("max_height", ds))
+        ax2.set_xlabel(label("time", ds))
+        ax2.set_ylabel(label("max_height", ds))
         ax3 = ax2.twinx()
-        ax3.plot(times, ds["mass"].values, color="C1", ls=":", label=label("mass"))
-        ax3.set_ylabel(label("mass"), color="C1")
+        ax3.plot(times, ds["mass"].values, color="C1", ls=":", label=label("mass", ds))
+        ax3.set_ylabel(label("mass", ds), color="C1")
         ax2.legend(fontsize=7, loc="lower left")
     if title:
         fig.suptitle(title)
@@ -188,9 +188,9 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
         ax.set_ylim(*ylim)
         ax.set_xlim(float(x[0]), float(x[-1]))
         if k % 2 == 0:
-            ax.set_ylabel("height [L]")
+            ax.set_ylabel(f"height [{unit('u', ds)}]")
         if k >= len(picks) - 2:
-            ax.set_xlabel(label("x"))
+            ax.set_xlabel(label("x", ds))
             ax.xaxis.set_tick_params(labelbottom=True)
     fig.suptitle(heading(ds, title), fontsize=10)
     fig.tight_layout()
@@ -233,10 +233,10 @@ def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float]
             ax.plot(x, u[i] - u[0], color=cmap(k / max(1, len(picks) - 1)), lw=1.2,
                     label=f"t = {float(ds['time'].values[i]):.3g}")
         ax.set_title(heading(ds, ""), fontsize=9)
-        ax.set_xlabel(label("x"))
+        ax.set_xlabel(label("x", ds))
         ax.grid(True, lw=0.3)
         if c == 0:
-            ax.set_ylabel("growth of the standing layer u(t) - u(0) [L]", fontsize=8)
+            ax.set_ylabel(f"growth of the standing layer u(t) - u(0) [{unit('u', ds)}]", fontsize=8)
             ax.legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
@@ -297,16 +297,16 @@ def _animation_figure(ds: Any, title: str, dpi: int, blit: bool) -> tuple[Any, A
                                   gridspec_kw={"height_ratios": [3, 1]})
     ax.set_ylim(*_layer_limits(ds))
     ax.set_xlim(float(x[0]), float(x[-1]))
-    ax.set_xlabel(label("x"))
-    ax.set_ylabel("height [L]")
+    ax.set_xlabel(label("x", ds))
+    ax.set_ylabel(f"height [{unit('u', ds)}]")
     ax.set_title(heading(ds, title, width=70), fontsize=9)
     ax.legend(handles=[Patch(color=_U_COLOR, label="standing layer u"),
                        Patch(color=_V_COLOR, label="rolling layer v (on top of u)")],
               fontsize=7, loc="upper right", framealpha=0.9)
     ax2.plot(times, ds["mass"].values, color="0.3", lw=1.0)
     ax2.ticklabel_format(axis="y", useOffset=False)
-    ax2.set_xlabel(label("time"))
-    ax2.set_ylabel(label("mass"), fontsize=8)
+    ax2.set_xlabel(label("time", ds))
+    ax2.set_ylabel(label("mass", ds), fontsize=8)
     fig.tight_layout()
     (u_line,) = ax.plot(x, us[0], color=_U_EDGE, lw=0.8, animated=blit)
     (h_line,) = ax.plot(x, us[0] + vs[0], color=_V_COLOR, lw=0.9, animated=blit)
