@@ -5,6 +5,7 @@ Everything here reads plain arrays or a finished :class:`xarray.Dataset`; nothin
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -14,7 +15,7 @@ from grainflow.kernels.frames2d import frame_2d
 
 __all__ = [
     "anisotropy", "frame_diagnostics", "max_slope", "max_slope_2d", "property_report",
-    "stencil_slope", "summary", "summary_lines",
+    "repose_angle", "stencil_slope", "summary", "summary_lines",
 ]
 
 
@@ -179,6 +180,14 @@ def stencil_slope(u: np.ndarray, dx: float, kinds: np.ndarray | None = None) -> 
     return out
 
 
+def repose_angle(ds: Any) -> float:
+    """The angle of repose of a result in degrees: its ``repose_angle`` attribute, or
+    ``atan(alpha)`` for a result written without one."""
+    if "repose_angle" in ds.attrs:
+        return float(ds.attrs["repose_angle"])
+    return math.degrees(math.atan(float(ds.attrs["alpha"])))
+
+
 def summary_lines(ds: Any) -> list[str]:
     """The few lines ``grainflow run`` prints at the end of a run: how it ended, the mass
     change and ledger, the overshoot of max(u+v) and the slope, the properties of Section 5."""
@@ -199,6 +208,6 @@ def summary_lines(ds: Any) -> list[str]:
         f"(mass - mass(0) - inflow + outflow = {s['ledger_final']:+.3g} at the end, "
         f"largest |.| {s['ledger_error']:.3g})",
         f"  max(u+v) rose by {s['overshoot']:.6g}; max slope {s['max_slope']:.6g} "
-        f"(alpha={ds.attrs['alpha']:g})",
+        f"(alpha={ds.attrs['alpha']:g}, angle of repose {repose_angle(ds):.4g} degrees)",
         "  properties: " + ", ".join(f"{k} {words[v]}" for k, v in props.items()),
     ]
