@@ -27,6 +27,10 @@ REFERENCES = ("Khapalov and Lapin, Dynamic discrete models for the granular matt
               "process")
 #: zlib level of netCDF results.
 ZLIB_LEVEL = 4
+#: Variables of fewer values than this (the time series of a run, the masks of a small
+#: table) are stored uncompressed in netCDF: each compressed one costs the file some
+#: kilobytes of chunk index, more than zlib saves on them.
+SMALL = 4096
 
 
 def command_line() -> str:
@@ -75,18 +79,21 @@ def _layered(ds: Any, name: Any) -> bool:
 
 
 def netcdf_encoding(ds: Any, compress: bool = True) -> dict[str, dict[str, Any]]:
-    """The netCDF encoding of ``ds``: zlib level 4 on every variable, the layers (``u``,
-    ``v``: variables on ``time`` and the table) chunked one frame a chunk; nothing with
-    ``compress=False``."""
-    if not compress:
-        return {}
+    """The netCDF encoding of ``ds``: zlib level 4 on the layers (``u``, ``v``: variables on
+    ``time`` and the table), chunked one frame a chunk, and on every other variable of at
+    least :data:`SMALL` values; none at all with ``compress=False`` (every variable stored
+    contiguous, whatever encoding ``ds`` was read with)."""
     out: dict[str, dict[str, Any]] = {}
     for name in ds.variables:
         var = ds[name]
-        if var.dtype.kind not in "biuf" or var.size == 0:
+        if var.dtype.kind not in "biuf":
+            continue
+        layered = _layered(ds, name)
+        if not compress or var.size == 0 or not (layered or var.size >= SMALL):
+            out[str(name)] = {"zlib": False}
             continue
         enc: dict[str, Any] = {"zlib": True, "complevel": ZLIB_LEVEL}
-        if _layered(ds, name):
+        if layered:
             enc["chunksizes"] = (1, *var.shape[1:])
         out[str(name)] = enc
     return out
