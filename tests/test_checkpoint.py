@@ -159,7 +159,7 @@ def test_ctrl_c_checkpoints_and_resume_matches(tmp_path: Path) -> None:
             signal.raise_signal(signal.SIGINT)  # as Ctrl-C does
 
     with pytest.raises(SimulationError, match="interrupted") as info:
-        simulate(sc, out=store, on_frame=interrupt)
+        simulate(sc, out=store, on_frame=interrupt, history="first")
     saved = info.value.partial.sizes["time"]
     assert saved == 3  # frames t = 0, 0.1, 0.2: all kept
     ck = checkpoint.read(checkpoint_path(store))
@@ -172,9 +172,11 @@ def test_ctrl_c_checkpoints_and_resume_matches(tmp_path: Path) -> None:
                           run={"t_end": 0.5, "save_every": 0.1, "dt": 1e-3})
     with pytest.raises(ScenarioError, match=r"another run \(differs in model.gamma\)"):
         simulate(other, out=store, resume=True)
-    done = simulate(sc, out=store, resume=True)
+    done = simulate(sc, out=store, resume=True, history="second")
     _assert_same_run(ref, done)
     assert done.attrs["resumed"] == 1
+    lines = done.attrs["history"].split("\n")  # CF: one line per command, the newest last
+    assert [line.split(": ", 1)[1] for line in lines] == ["first", "second"]
     assert not checkpoint_path(store).exists()
     again = simulate(sc, out=store, resume=True)  # finished: returned as it is
     _assert_same_run(ref, again)
