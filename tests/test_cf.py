@@ -257,3 +257,9 @@ def test_a_figure_of_a_dimensional_result_is_drawn(tmp_path: Path) -> None:
     for name, sc in (("one", make_scenario(**UNITS)), ("two", _two_d(**UNITS))):
         (path,) = result_figures([simulate(sc)], tmp_path / f"{name}.png", name)[:1]
         assert path.stat().st_size > 0
+
+
+@pytest.mark.parametrize("command", ["run", "example", "demo", "compare", "sweep"])
+def test_every_command_that_writes_results_has_no_compress(command: str) -> None:
+    result = CliRunner().invoke(main, [command, "--help"])
+    assert result.exit_code == 0 and "--no-compress" in result.output
