@@ -102,6 +102,8 @@ def test_a_nondimensional_result_says_so_in_units_cf_tools_accept(kind: str,
         want = " ".join(s if p == 1 else f"{s}{p}" for s, p in (("L", a), ("T", b)) if p)
         assert ds[name].attrs.get("scale", "") == want, name
     assert ds.attrs["length_scale"].startswith("L:") and ds.attrs["time_scale"].startswith("T:")
+    # the standard name "time" needs units of time; the T axis is found all the same
+    assert ds.cf.standard_names == {} and ds.cf.axes["T"] == ["time"]
 
 
 @pytest.mark.parametrize("kind", ["1-D", "2-D"])

@@ -80,13 +80,14 @@ AXES = {"x": "X", "y": "Y", "time": "T"}
 def attributes(name: str, ndim: int, units: Units = NONDIMENSIONAL) -> dict[str, str]:
     """The attributes of the variable ``name`` in a result on a table of ``ndim`` dimensions:
     ``units`` (a CF unit string), ``long_name``, ``description``, the ``standard_name`` where
-    the CF table has one, ``axis`` on coordinates, and ``scale`` (the dimension in the
-    scenario's scales, ``"L2"``) where a nondimensional run writes ``units = "1"`` for a
-    quantity that has a dimension."""
+    the CF table has one (and the units are of its dimension), ``axis`` on coordinates, and
+    ``scale`` (the dimension in the scenario's scales, ``"L2"``) where a nondimensional run
+    writes ``units = "1"`` for a quantity that has a dimension."""
     f = FIELDS[name]
     dim = f.dimension(ndim)
     out = {"units": units.cf(dim), "long_name": f.long_name, "description": f.description}
-    if f.standard_name is not None:
+    if f.standard_name is not None and (units.dimensional or dim.is_one):
+        # a standard name fixes the dimension of the units: "1" is not a time
         out["standard_name"] = f.standard_name
     if name in AXES:
         out["axis"] = AXES[name]
