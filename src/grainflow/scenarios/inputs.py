@@ -7,6 +7,8 @@ mask (``[grid] table``, ``walls``) is an expression in ``x, y``, a number or a `
 ``.png`` / raster file. Files are read by :mod:`grainflow.readers` and
 :mod:`grainflow.rasters`; a raster holds one value per node and its nodata cells are off the
 table (:meth:`Rasters.off_table`).
+From Python, a NumPy array of the grid's shape may stand for a field or a mask
+(:meth:`grainflow.scenarios.Scenario.from_dict`); it is checked as a file's values are.
 """
 
 from __future__ import annotations
@@ -158,8 +160,14 @@ def evaluate_field(text: str, grid: Grid, where: str, extra: Mapping[str, float]
     return evaluate(text, env, where, shape=grid.shape)
 
 
+def _hint(grid: Grid) -> str:
+    return "ny + 1 rows, nx + 1 columns" if isinstance(grid, Grid2D) else "n + 1 nodes"
+
+
 def load_field(spec: Any, grid: Grid, base_dir: Path, where: str,
                rasters: Rasters | None = None) -> np.ndarray:
+    if isinstance(spec, np.ndarray):
+        return readers.check_array(spec, where, grid.shape, _hint(grid))
     if isinstance(spec, int | float):
         return np.full(grid.shape, float(spec))
     if is_raster_path(spec):  # nodata cells read as 0: they are off the table
@@ -174,8 +182,10 @@ def load_field(spec: Any, grid: Grid, base_dir: Path, where: str,
 
 def read_mask(spec: Any, grid: Grid2D, base_dir: Path, where: str,
               rasters: Rasters | None = None) -> np.ndarray:
-    """A boolean mask from an expression in x, y, a number, a .npy file, a .png image or a
-    raster (true where it holds data other than 0)."""
+    """A boolean mask from an expression in x, y, a number, a .npy file, a .png image, a
+    raster or an array (true where it holds data other than 0)."""
+    if isinstance(spec, np.ndarray):
+        return readers.check_array(spec, where, grid.shape, _hint(grid)) != 0.0
     if isinstance(spec, int | float):
         return np.full(grid.shape, bool(spec))
     text = str(spec).strip()
