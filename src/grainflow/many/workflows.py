@@ -17,7 +17,10 @@ from typing import Any
 
 from grainflow.scenarios import Scenario
 
-__all__ = ["animation", "example_figures", "growth_figure", "result_figures", "run_models"]
+__all__ = [
+    "animation", "example_figures", "growth_figure", "map_outlines", "result_figures",
+    "run_models",
+]
 
 #: ``run(scenario, path, label) -> dataset``: how one model's run is made and written.
 RunOne = Callable[[Scenario, "Path | None", str], Any]
@@ -48,9 +51,41 @@ def run_models(scenarios: Mapping[str, Scenario], paths: Mapping[str, Path | Non
     return results
 
 
+def map_outlines(ds: Any) -> Any:
+    """The table's edge, walls and source footprint of a 2-D result
+    (:class:`grainflow.viz.relief.Outlines`), rebuilt from the scenario it records; ``None``
+    when the scenario cannot be rebuilt (a table or source read from a file that has moved).
+
+    The footprint is where the source pours at any saved time of the run.
+    """
+    import numpy as np
+
+    from grainflow.errors import ScenarioError
+    from grainflow.viz.relief import Outlines
+
+    text = ds.attrs.get("scenario")
+    if not text:
+        return None
+    try:
+        sc = Scenario.from_text(str(text), name=str(ds.attrs.get("scenario_name", "scenario")))
+        grid = sc.grid
+        walls = np.asarray(grid.wall_mask)  # type: ignore[union-attr]
+        table = np.asarray(grid.active) | walls  # type: ignore[union-attr]
+        if table.shape != ds["u"].shape[1:]:
+            return None
+        source = sc.source()
+        times = ds["time"].values if source.time_dependent else [0.0]
+        pours = np.zeros(table.shape, dtype=bool)
+        for t in times:
+            pours |= np.asarray(source.at(float(t))) > 0
+    except (ScenarioError, OSError, ValueError):
+        return None
+    return Outlines(table=table, walls=walls, source=pours & table)
+
+
 def result_figures(results: Sequence[Any], path: Path, title: str) -> list[Path]:
-    """The figure of ``results``: profiles in 1-D; shaded maps of u and v in 2-D (one figure
-    per result, ``NAME-MODEL.png`` when there are several)."""
+    """The figure of ``results``: profiles in 1-D; maps of u and v with their sections in
+    2-D (one figure per result, ``NAME-MODEL.png`` when there are several)."""
     from grainflow.viz.maps import is_2d, plot_maps
 
     if not any(is_2d(ds) for ds in results):
@@ -58,10 +93,10 @@ def result_figures(results: Sequence[Any], path: Path, title: str) -> list[Path]
 
         return [plot_profiles(results, path, title=title)]
     if len(results) == 1:
-        return [plot_maps(results[0], path, title=title)]
+        return [plot_maps(results[0], path, title=title, outlines=map_outlines(results[0]))]
     return [
         plot_maps(ds, path.with_name(f"{path.stem}-{ds.attrs.get('model', k)}{path.suffix}"),
-                  title=title)
+                  title=title, outlines=map_outlines(ds))
         for k, ds in enumerate(results)
     ]
 

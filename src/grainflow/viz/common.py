@@ -1,23 +1,52 @@
-"""What every figure shares: the Agg backend, atomic saving, the choice of frames, headings,
-and the animation formats and writers.
+"""What every figure shares: the house style, the Agg backend, atomic saving, the choice of
+frames, headings, and the animation formats and writers.
 
 Figures are written with the non-interactive Agg backend, atomically (a half-written image or
-animation is never left behind).
+animation is never left behind), in the house style of ``grainflow.mplstyle`` (a matplotlib
+style file shipped in the package, :data:`STYLE`), applied by :func:`styled` for the time a
+figure is drawn only (the caller's own matplotlib settings are left as they were).
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from grainflow.io import atomic_file
+from grainflow.viz.labels import heading
 
 __all__ = [
-    "agg", "animation_formats", "animation_suffix", "heading", "pick_frames", "save_figure",
-    "write_frames",
+    "STYLE", "agg", "animation_formats", "animation_suffix", "distinct_frames", "first_busy",
+    "group_title", "heading", "pick_frames", "save_figure", "style", "styled", "write_frames",
 ]
+
+#: The house style of every figure: a matplotlib style file shipped with grainflow.
+STYLE = Path(__file__).with_name("grainflow.mplstyle")
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def style() -> Any:
+    """A context in which matplotlib draws in the house style (:data:`STYLE`)."""
+    import matplotlib.pyplot as plt
+
+    return plt.style.context(str(STYLE))
+
+
+def styled(func: _F) -> _F:
+    """Draw ``func``'s figure in the house style (:func:`style`), whatever the caller's style."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        agg()
+        with style():
+            return func(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
 
 
 def save_figure(fig: Any, path: str | Path) -> Path:
@@ -27,7 +56,7 @@ def save_figure(fig: Any, path: str | Path) -> Path:
     path = Path(path)
     try:
         with atomic_file(path, path.suffix) as tmp:
-            fig.savefig(tmp, dpi=120, bbox_inches="tight")
+            fig.savefig(tmp)  # dpi and bounding box from the house style
     finally:
         plt.close(fig)
     return path
@@ -50,16 +79,41 @@ def pick_frames(times: np.ndarray, count: int) -> list[int]:
     return sorted({round(float(i)) for i in np.linspace(0, times.size - 1, count)})
 
 
-def heading(ds: Any, title: str, width: int | None = 100) -> str:
-    """``title: model (parameters)``, on two lines when longer than ``width`` characters
-    (``None``: always one line)."""
-    a = ds.attrs
-    params = ", ".join(f"{k}={float(a[k]):g}" for k in ("alpha", "beta", "gamma") if k in a)
-    model = f"{a.get('model', '')} ({params})" if params else str(a.get("model", ""))
-    if not title:
-        return model
-    one_line = f"{title}: {model}"
-    return one_line if width is None or len(one_line) <= width else f"{title}\n{model}"
+def first_busy(layers: Sequence[np.ndarray]) -> int:
+    """The first frame in which any of ``layers`` (arrays ``(time, ...)``) is not all zero:
+    a run that starts from an empty table has nothing to show before it (0 if none is)."""
+    busy = np.zeros(layers[0].shape[0], dtype=bool)
+    for a in layers:
+        busy |= np.abs(a.reshape(a.shape[0], -1)).max(axis=1, initial=0.0) > 0
+    hits = np.flatnonzero(busy)
+    return int(hits[0]) if hits.size else 0
+
+
+def distinct_frames(layers: Sequence[np.ndarray], picks: Sequence[int], rtol: float = 1e-3
+                    ) -> list[list[int]]:
+    """The frames of ``picks`` grouped by likeness: a frame joins the group of the one before
+    it when no layer differs from the group's first frame by more than ``rtol`` times the
+    largest value of ``layers`` anywhere in the run (1e-3 of the pile's height is less than a
+    pixel of a panel a few hundred pixels high).
+
+    Each group is drawn once, as its first frame; the later ones are alike.
+    """
+    scale = max((float(np.abs(a).max(initial=0.0)) for a in layers), default=0.0) or 1.0
+    groups: list[list[int]] = []
+    for i in picks:
+        if groups:
+            j = groups[-1][0]
+            if all(float(np.abs(a[i] - a[j]).max(initial=0.0)) <= rtol * scale for a in layers):
+                groups[-1].append(i)
+                continue
+        groups.append([i])
+    return groups
+
+
+def group_title(times: np.ndarray, group: Sequence[int]) -> str:
+    """``"t = 2"``, or ``"t = 2, 3, 4 (alike)"`` for a group of frames that look the same."""
+    shown = ", ".join(f"{float(times[i]):.3g}" for i in group)
+    return f"$t$ = {shown}" + (" (alike)" if len(group) > 1 else "")
 
 
 def animation_formats() -> list[str]:

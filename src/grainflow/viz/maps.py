@@ -18,18 +18,36 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.fields import label
 from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
     animation_suffix,
+    distinct_frames,
+    first_busy,
+    group_title,
     heading,
     pick_frames,
     save_figure,
+    styled,
     write_frames,
 )
+from grainflow.viz.labels import axis_label
+from grainflow.viz.relief import (
+    Outlines,
+    contour_step,
+    draw_elevation,
+    draw_rolling,
+    draw_section_lines,
+    elevation_norm,
+    outline_handles,
+    rolling_norm,
+    section_paths,
+)
 
-__all__ = ["animate_maps", "is_2d", "plot_maps", "plot_sections", "section_heights"]
+__all__ = [
+    "Outlines", "animate_maps", "is_2d", "map_figure", "map_frames", "plot_maps",
+    "plot_sections", "section_centre", "section_heights",
+]
 
 
 def is_2d(ds: Any) -> bool:
@@ -68,9 +86,11 @@ def _relief(u: np.ndarray, vmax: float, dx: float) -> np.ndarray:
     return rgb
 
 
+@styled
 def plot_maps(ds: Any, path: str | Path, times: Sequence[float] | None = None,
-              title: str = "", frames: int = 4) -> Path:
-    """Shaded relief of ``u`` (top row) and height map of ``v`` (bottom row) at a few times.
+              title: str = "", frames: int = 4, outlines: Outlines | None = None,
+              sections: bool = True, centre: tuple[float, float] | None = None) -> Path:
+    """Maps of ``u`` (top row) and ``v`` (bottom row) at a few times, and their sections.
 
     Parameters
     ----------
@@ -79,44 +99,155 @@ def plot_maps(ds: Any, path: str | Path, times: Sequence[float] | None = None,
     path
         Figure file to write (``.png``, ``.pdf``, ``.svg``).
     times
-        Times to show (the nearest saved frames); default ``frames`` times spread over the run.
+        Times to show (the nearest saved frames); default ``frames`` times spread over the
+        frames where something is on the table (a run that starts empty skips its empty
+        first frames). Frames alike are shown once (:func:`~grainflow.viz.common.distinct_frames`).
     title
         Figure title; the model and its parameters are appended.
     frames
         How many frames to show when ``times`` is not given.
-    """
-    plt = agg()
-    t = ds["time"].values
-    picks = _frames(t, times, frames)
-    cols = max(1, len(picks))
-    fig, axes = plt.subplots(2, cols, figsize=(3.3 * cols + 0.8, 6.4), squeeze=False,
-                             sharex=True, sharey=True)
-    us, vs = ds["u"].values, ds["v"].values
-    umax = float(us.max()) if us.size and us.max() > 0 else 1.0
-    vtop = float(vs.max()) if vs.size and vs.max() > 0 else 1.0
-    extent = _extent(ds)
-    dx = float(ds["x"].values[1] - ds["x"].values[0])
-    image = None
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import Normalize
+    outlines
+        The table's edge, walls and source footprint
+        (:class:`~grainflow.viz.relief.Outlines`); default the rectangle inside the edge nodes.
+    sections
+        Also draw ``u + v`` and ``v`` along the x-axis and the diagonal through ``centre``,
+        beside the maps (the sections are dotted on the last map).
+    centre
+        The point the sections pass through; default :func:`section_centre`.
 
-    for c, i in enumerate(picks):
-        ax, ax2 = axes[0, c], axes[1, c]
-        ax.imshow(_relief(us[i], umax, dx), origin="lower", extent=extent)
-        ax.set_title(f"t = {float(t[i]):.3g}, max u = {float(us[i].max()):.3g}", fontsize=9)
-        image = ax2.imshow(vs[i], origin="lower", extent=extent, cmap="Reds", vmin=0.0,
-                           vmax=vtop, interpolation="nearest")
-        ax2.set_title(f"max v = {float(vs[i].max()):.3g}", fontsize=9)
-        ax2.set_xlabel(label("x"))
-        if c == 0:
-            ax.set_ylabel(label("y"))
-            ax2.set_ylabel(label("y"))
-    fig.colorbar(ScalarMappable(Normalize(0, umax), cmap="copper"), ax=axes[0, :].tolist(),
-                 label=label("u"), shrink=0.9)
-    if image is not None:
-        fig.colorbar(image, ax=axes[1, :].tolist(), label=label("v"), shrink=0.9)
-    fig.suptitle(heading(ds, title, width=None), fontsize=10)
+    Notes
+    -----
+    ``u`` is drawn by :func:`~grainflow.viz.relief.draw_elevation` on one linear scale for the
+    row, with contours every fixed step (marked on the colour bar); ``v`` by
+    :func:`~grainflow.viz.relief.draw_rolling` on one logarithmic scale over three decades
+    below the run's largest ``v``; each panel prints its frame's maximum.
+    """
+    fig = map_figure(ds, times=times, title=title, frames=frames, outlines=outlines,
+                     sections=sections, centre=centre)
     return save_figure(fig, path)
+
+
+def map_frames(ds: Any, times: Sequence[float] | None = None, frames: int = 4
+               ) -> list[list[int]]:
+    """The frames :func:`plot_maps` shows, grouped by likeness (the first of each is drawn)."""
+    t = ds["time"].values
+    layers = [ds["u"].values, ds["v"].values]
+    if times:
+        picks = _frames(t, times, frames)
+    else:
+        start = first_busy(layers) if t.size else 0
+        picks = [start + j for j in pick_frames(t[start:], frames)]
+    return distinct_frames(layers, picks)
+
+
+def section_centre(ds: Any, outlines: Outlines | None = None) -> tuple[float, float]:
+    """Where the sections cross: the centre of the source's footprint, else of ``u + v`` in
+    the last frame, else of the table."""
+    x, y = ds["x"].values, ds["y"].values
+    weight = None
+    if outlines is not None and outlines.source is not None and outlines.source.any():
+        weight = outlines.source.astype(float)
+    elif ds.sizes["time"]:
+        h = ds["u"].values[-1] + ds["v"].values[-1]
+        weight = h if float(h.sum()) > 0 else None
+    if weight is None:
+        return float(x.mean()), float(y.mean())
+    total = float(weight.sum())
+    return (float((weight.sum(axis=0) * x).sum() / total),
+            float((weight.sum(axis=1) * y).sum() / total))
+
+
+def map_figure(ds: Any, times: Sequence[float] | None = None, title: str = "",
+               frames: int = 4, outlines: Outlines | None = None, sections: bool = True,
+               centre: tuple[float, float] | None = None) -> Any:
+    """The figure of :func:`plot_maps`, not saved (for a caller that adds to it)."""
+    plt = agg()
+    groups = map_frames(ds, times, frames)
+    cols = max(1, len(groups))
+    x, y = ds["x"].values, ds["y"].values
+    us, vs = ds["u"].values, ds["v"].values
+    outlines = outlines or Outlines.rectangle(us.shape[1:])
+    aspect = float(np.ptp(y) / np.ptp(x)) if np.ptp(x) > 0 else 1.0
+    fig = plt.figure(figsize=(2.5 * cols + (3.3 if sections else 0.0) + 1.2,
+                              2 * 2.5 * min(1.6, max(0.6, aspect)) + 0.7), layout="constrained")
+    grid = fig.add_gridspec(2, cols + int(sections),
+                            width_ratios=[1.0] * cols + ([1.45] if sections else []))
+    first = fig.add_subplot(grid[0, 0])
+    top = [first] + [fig.add_subplot(grid[0, c], sharex=first, sharey=first)
+                     for c in range(1, cols)]
+    bottom = [fig.add_subplot(grid[1, c], sharex=first, sharey=first) for c in range(cols)]
+    u_norm = elevation_norm(float(us.max(initial=0.0)))
+    v_norm = rolling_norm(float(vs.max(initial=0.0)))
+    step = contour_step(float(u_norm.vmax))
+    t = ds["time"].values
+    colors = [f"C{k % 8}" for k in range(cols)]
+    centre = centre or section_centre(ds, outlines)
+    image = contours = v_image = None
+    for c, group in enumerate(groups):
+        i = group[0]
+        image, drawn = draw_elevation(top[c], x, y, us[i], norm=u_norm, outlines=outlines,
+                                      step=step)
+        contours = drawn if drawn is not None else contours
+        top[c].set_title(f"{group_title(t, group)}\nmax $u$ = {float(us[i].max()):.3g}",
+                         color=colors[c])
+        v_image = draw_rolling(bottom[c], x, y, vs[i], norm=v_norm, outlines=outlines)
+        bottom[c].set_title(f"max $v$ = {float(vs[i].max()):.3g}")
+        bottom[c].set_xlabel(axis_label("x", ds))
+        top[c].tick_params(labelbottom=False)
+        if c:
+            top[c].tick_params(labelleft=False)
+            bottom[c].tick_params(labelleft=False)
+    first.set_ylabel(axis_label("y", ds))
+    bottom[0].set_ylabel(axis_label("y", ds))
+    if image is not None:
+        bar = fig.colorbar(image, ax=top, shrink=0.92, label=axis_label("u", ds))
+        if contours is not None:
+            bar.add_lines(contours)
+            bar.ax.set_title(f"contours\nevery {step:g}", fontsize=7)
+        fig.colorbar(v_image, ax=bottom, shrink=0.92,
+                     label=axis_label("v", ds) + " (log scale)")
+    if sections and groups:
+        draw_section_lines(top[-1], x, y, centre)
+        _section_panels(fig.add_subplot(grid[0, cols]), fig.add_subplot(grid[1, cols]), ds,
+                        [g[0] for g in groups], colors, centre)
+    handles = outline_handles(outlines)
+    if sections and groups:
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color="black", lw=0.9, ls=(0, (1, 1.5)),
+                              label="sections (beside the maps)"))
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles),
+                   frameon=False)
+    fig.suptitle(heading(ds, title, width=None))
+    return fig
+
+
+def _section_panels(ax_h: Any, ax_v: Any, ds: Any, picks: Sequence[int], colors: Sequence[str],
+                    centre: tuple[float, float]) -> None:
+    """``u + v`` (``ax_h``) and ``v`` (``ax_v``) along the x-axis (solid) and the diagonal
+    (dashed) through ``centre``, one colour per shown frame (its map's title colour)."""
+    from matplotlib.lines import Line2D
+
+    x, y = ds["x"].values, ds["y"].values
+    us, vs = ds["u"].values, ds["v"].values
+    paths = section_paths(x, y, centre)
+    for i, color in zip(picks, colors, strict=True):
+        for (_name, (s, (rows, cols))), ls in zip(paths.items(), ("-", "--"), strict=True):
+            ax_h.plot(s, us[i][rows, cols] + vs[i][rows, cols], color=color, ls=ls, lw=1.2)
+            ax_v.plot(s, vs[i][rows, cols], color=color, ls=ls, lw=1.0)
+    ax_h.set_title(f"sections through ({centre[0]:.3g}, {centre[1]:.3g})\n"
+                   "(dotted on the last map; colours: the maps' times)")
+    ax_h.set_ylabel(axis_label("u", ds, "height u+v"))
+    ax_v.set_ylabel(axis_label("v", ds))
+    ax_v.set_xlabel(axis_label("x", ds, "distance from the centre"))
+    ax_h.tick_params(labelbottom=False)
+    ax_h.sharex(ax_v)
+    ax_h.set_ylim(bottom=0.0)
+    ax_v.set_ylim(bottom=0.0)
+    ax_h.legend(handles=[Line2D([], [], color="0.3", ls="-", label="along x"),
+                         Line2D([], [], color="0.3", ls="--", label="along the diagonal")],
+                loc="upper right")
 
 
 def section_heights(u: np.ndarray, x: np.ndarray, y: np.ndarray, centre: tuple[float, float]
@@ -151,6 +282,7 @@ def section_heights(u: np.ndarray, x: np.ndarray, y: np.ndarray, centre: tuple[f
     return np.asarray(radii), np.asarray(axes_h), np.asarray(diag_h)
 
 
+@styled
 def plot_sections(ds: Any, path: str | Path, centre: tuple[float, float] | None = None,
                   title: str = "", frames: int = 4) -> Path:
     """``u`` against the distance from ``centre`` along the axes (solid) and diagonals (dashed).
@@ -166,20 +298,23 @@ def plot_sections(ds: Any, path: str | Path, centre: tuple[float, float] | None 
         centre = (float(x[top[1]]), float(y[top[0]]))
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
     cmap = plt.get_cmap("viridis")
-    picks = _frames(t, None, frames)
-    for j, i in enumerate(picks):
+    start = first_busy([us])
+    groups = distinct_frames([us], [start + j for j in pick_frames(t[start:], frames)])
+    for j, group in enumerate(groups):
+        i = group[0]
         r, along_axes, along_diag = section_heights(us[i], x, y, centre)
-        color = cmap(j / max(1, len(picks) - 1))
-        ax.plot(r, along_axes, color=color, lw=1.4, label=f"axes, t={float(t[i]):.3g}")
-        ax.plot(r, along_diag, color=color, lw=1.4, ls="--",
-                label=f"diagonals, t={float(t[i]):.3g}")
-    ax.set_xlabel(f"distance from ({centre[0]:.3g}, {centre[1]:.3g}) [L]")
-    ax.set_ylabel(label("u"))
-    ax.legend(fontsize=7, ncol=2)
-    ax.set_title(heading(ds, title, width=None), fontsize=10)
+        color = cmap(0.9 * j / max(1, len(groups) - 1))
+        when = group_title(t, group)
+        ax.plot(r, along_axes, color=color, lw=1.4, label=f"axes, {when}")
+        ax.plot(r, along_diag, color=color, lw=1.4, ls="--", label=f"diagonals, {when}")
+    ax.set_xlabel(axis_label("x", ds, f"distance from ({centre[0]:.3g}, {centre[1]:.3g})"))
+    ax.set_ylabel(axis_label("u", ds))
+    ax.legend(ncol=2)
+    ax.set_title(heading(ds, title, width=None))
     return save_figure(fig, path)
 
 
+@styled
 def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: int = 80
                  ) -> Path:
     """Animate every saved frame of a 2-D run: shaded ``u`` and the map of ``v`` side by side.
@@ -213,10 +348,10 @@ def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: 
     img_u = ax.imshow(_relief(us[0], umax, dx), origin="lower", extent=extent)
     img_v = ax2.imshow(vs[0], origin="lower", extent=extent, cmap="Reds", vmin=0.0, vmax=vtop,
                        interpolation="nearest")
-    fig.colorbar(img_v, ax=ax2, label=label("v"), shrink=0.8)
+    fig.colorbar(img_v, ax=ax2, label=axis_label("v", ds), shrink=0.8)
     for a in (ax, ax2):
-        a.set_xlabel(label("x"))
-    ax.set_ylabel(label("y"))
+        a.set_xlabel(axis_label("x", ds))
+    ax.set_ylabel(axis_label("y", ds))
     suptitle = fig.suptitle("", fontsize=10)
     head = heading(ds, title, width=None)
     def update(i: int) -> list[Any]:

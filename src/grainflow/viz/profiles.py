@@ -21,27 +21,35 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.fields import label
 from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
     animation_formats,
     animation_suffix,
+    distinct_frames,
+    group_title,
     heading,
     pick_frames,
     save_figure,
+    styled,
     write_frames,
 )
+from grainflow.viz.labels import axis_label
 
 __all__ = [
     "PAPER_TIMES",
     "animate",
     "animation_formats",
+    "draw_layers",
+    "draw_profiles",
+    "draw_rolling_strip",
+    "model_style",
     "pick_times",
     "plot_growth",
     "plot_paper_figure",
     "plot_profiles",
     "save_figure",
+    "shown_groups",
 ]
 
 #: The saved times of the paper's Figs. 9-14 (Section 7).
@@ -52,9 +60,52 @@ _U_EDGE = "#7a5c2e"
 _V_COLOR = "#d62728"  # the rolling layer, on top
 
 
+#: Line styles that keep equal curves of several models visible (dashes over a wider line).
+_MODEL_STYLES: tuple[dict[str, Any], ...] = (
+    {"ls": "-", "lw": 2.6, "alpha": 0.75},
+    {"ls": "--", "lw": 1.7},
+    {"ls": "-.", "lw": 1.3},
+    {"ls": ":", "lw": 1.5},
+)
+
+
+def model_style(k: int) -> dict[str, Any]:
+    """The colour, dashes and width of the ``k``-th model in a figure of several."""
+    return {"color": f"C{k % 8}", **_MODEL_STYLES[k % len(_MODEL_STYLES)]}
+
+
+def shown_groups(ds: Any, picks: Sequence[int]) -> list[list[int]]:
+    """``picks`` grouped by likeness of ``u`` and ``v``
+    (:func:`~grainflow.viz.common.distinct_frames`): one panel or curve per group."""
+    return distinct_frames([ds["u"].values, ds["v"].values], picks)
+
+
+def draw_profiles(ax: Any, ds: Any, groups: Sequence[Sequence[int]], cmap: Any,
+                  t_range: tuple[float, float]) -> None:
+    """``u`` (dashed) and ``u + v`` (solid) of the first frame of each group into ``ax``,
+    coloured by time over ``t_range`` (the same colour is the same time in every panel), the
+    last one's ``u`` filled."""
+    x = ds["x"].values
+    times = ds["time"].values
+    span = (t_range[1] - t_range[0]) or 1.0
+    for k, group in enumerate(groups):
+        i = group[0]
+        color = cmap(0.9 * (float(times[i]) - t_range[0]) / span)
+        u = ds["u"].values[i]
+        h = u + ds["v"].values[i]
+        if k == len(groups) - 1:
+            ax.fill_between(x, 0, u, color=_U_COLOR, alpha=0.6, lw=0,
+                            label=f"$u$, {group_title(times, group)}")
+        ax.plot(x, u, color=color, lw=1.0, ls="--")
+        ax.plot(x, h, color=color, lw=1.4, label=f"$u+v$, {group_title(times, group)}")
+    ax.set_xlim(float(x[0]), float(x[-1]))
+
+
+@styled
 def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
                   frames: int = 5) -> Path:
-    """One column per result: u (filled) and u+v at a few times, then max(u+v) and mass.
+    """A profile panel per result on shared axes, then the mass and the overshoot of
+    ``max(u+v)`` of all of them, each on one axis.
 
     Parameters
     ----------
@@ -65,44 +116,48 @@ def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
     title
         Figure title.
     frames
-        How many saved times to draw.
+        How many saved times to draw (frames alike are drawn once).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    cols = len(results)
-    fig, axes = plt.subplots(2, cols, figsize=(5.2 * cols, 6.4), squeeze=False,
-                             gridspec_kw={"height_ratios": [2, 1]})
+    plt = agg()
+    cols = max(1, len(results))
+    fig = plt.figure(figsize=(max(4.6 * cols, 8.0) + 1.6, 6.6), layout="constrained")
+    grid = fig.add_gridspec(2, 2 * cols, height_ratios=[1.7, 1.0])
     cmap = plt.get_cmap("viridis")
+    starts = [float(ds["time"].values[0]) for ds in results]
+    ends = [float(ds["time"].values[-1]) for ds in results]
+    t_range = (min(starts, default=0.0), max(ends, default=1.0))
+    first = None
     for c, ds in enumerate(results):
-        ax, ax2 = axes[0, c], axes[1, c]
-        x = ds["x"].values
-        times = ds["time"].values
-        picks = pick_frames(times, frames)
-        for k, i in enumerate(picks):
-            color = cmap(k / max(1, len(picks) - 1))
-            u = ds["u"].values[i]
-            h = u + ds["v"].values[i]
-            if k == len(picks) - 1:
-                ax.fill_between(x, 0, u, color="tan", alpha=0.6, label=f"u, t={times[i]:.3g}")
-            ax.plot(x, u, color=color, lw=1.0, ls="--")
-            ax.plot(x, h, color=color, lw=1.4, label=f"u+v, t={times[i]:.3g}")
-        ax.set_title(f"{ds.attrs.get('model', '')}")
-        ax.set_xlabel(label("x"))
-        ax.set_ylabel("height [L] (dashed: u, solid: u+v)")
-        ax.legend(fontsize=7, loc="upper right")
-        ax2.plot(times, ds["max_height"].values, label=label("max_height"))
-        ax2.set_xlabel(label("time"))
-        ax2.set_ylabel(label("max_height"))
-        ax3 = ax2.twinx()
-        ax3.plot(times, ds["mass"].values, color="C1", ls=":", label=label("mass"))
-        ax3.set_ylabel(label("mass"), color="C1")
-        ax2.legend(fontsize=7, loc="lower left")
+        ax = fig.add_subplot(grid[0, 2 * c:2 * c + 2], sharex=first, sharey=first)
+        first = first or ax
+        groups = shown_groups(ds, pick_frames(ds["time"].values, frames))
+        draw_profiles(ax, ds, groups, cmap, t_range)
+        ax.set_title(heading(ds, "", width=40))
+        ax.set_xlabel(axis_label("x", ds))
+        if c == 0:
+            ax.set_ylabel(axis_label("u", ds, "height (dashed: u, solid: u+v)"))
+        else:
+            ax.tick_params(labelleft=False)
+        ax.legend(loc="upper right")
+    if first is not None:
+        top = max(float((ds["u"] + ds["v"]).max()) for ds in results)
+        first.set_ylim(0.0, 1.1 * top if top > 0 else 1.0)
+    mass = fig.add_subplot(grid[1, :cols])
+    over = fig.add_subplot(grid[1, cols:], sharex=mass)
+    for k, ds in enumerate(results):
+        t = ds["time"].values
+        name = str(ds.attrs.get("model", k))
+        mass.plot(t, ds["mass"].values, label=name, **model_style(k))
+        h = ds["max_height"].values
+        over.plot(t, h - h[0], label=name, **model_style(k))
+    mass.set_ylabel(axis_label("mass", results[0] if results else None))
+    over.set_ylabel(axis_label("max_height", results[0] if results else None,
+                               "overshoot max(u+v)(t) - max(u+v)(0)"))
+    for a in (mass, over):
+        a.set_xlabel(axis_label("time", results[0] if results else None))
+        a.legend(loc="best")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
@@ -128,15 +183,28 @@ def pick_times(times: np.ndarray, wanted: Sequence[float] | None = None) -> list
     return picks or pick_frames(times, 6)
 
 
-def _draw_layers(ax: Any, x: np.ndarray, u: np.ndarray, v: np.ndarray, *, legend: bool) -> None:
+def draw_layers(ax: Any, x: np.ndarray, u: np.ndarray, v: np.ndarray, *,
+                legend: bool = False) -> None:
+    """The standing layer ``u`` filled from the table up and the rolling layer drawn on top of
+    it, from ``u`` to ``u + v``, into ``ax``."""
     h = u + v
-    ax.fill_between(x, 0.0, u, color=_U_COLOR, lw=0, label="standing layer u")
+    ax.fill_between(x, 0.0, u, color=_U_COLOR, lw=0, label="standing layer $u$")
     ax.plot(x, u, color=_U_EDGE, lw=0.8)
     ax.fill_between(x, u, h, where=v > 0, color=_V_COLOR, lw=0, interpolate=True,
-                    label="rolling layer v (on top of u)")
+                    label="rolling layer $v$ (on top of $u$)")
     ax.plot(x, h, color=_V_COLOR, lw=0.9)
     if legend:
-        ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
+        ax.legend(loc="upper right")
+
+
+def draw_rolling_strip(ax: Any, x: np.ndarray, v: np.ndarray, top: float) -> None:
+    """The rolling layer ``v`` alone into ``ax``, at its own scale (0 to ``top``), with its
+    maximum written in the corner: ``v`` is often a hundredth of ``u``, invisible above it."""
+    ax.fill_between(x, 0.0, v, color=_V_COLOR, alpha=0.35, lw=0)
+    ax.plot(x, v, color=_V_COLOR, lw=0.9)
+    ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)
+    ax.text(0.01, 0.93, f"max $v$ = {float(v.max(initial=0.0)):.3g}", transform=ax.transAxes,
+            fontsize=7, va="top")
 
 
 def _layer_limits(ds: Any) -> tuple[float, float]:
@@ -145,9 +213,11 @@ def _layer_limits(ds: Any) -> tuple[float, float]:
     return 0.0, (top if top > 0 else 1.0) * 1.12
 
 
+@styled
 def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None = None,
                       title: str = "") -> Path:
-    """The layout of the paper's Figs. 9-14: the layers at a few times, two panels a row.
+    """The layout of the paper's Figs. 9-14: the layers at a few times, two panels a row, each
+    with the rolling layer at its own scale below it.
 
     Parameters
     ----------
@@ -157,46 +227,56 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
         Figure file to write (``.png``, ``.pdf``, ``.svg``).
     times
         Times to show, one panel each; the nearest saved frame is drawn and its time is written
-        in the panel's title. Default :data:`PAPER_TIMES` (t = 0, 0.5, 1, 2, 3, 4).
+        in the panel's title. Default :data:`PAPER_TIMES` (t = 0, 0.5, 1, 2, 3, 4). Frames
+        alike (:func:`~grainflow.viz.common.distinct_frames`) share one panel, titled with
+        all their times.
     title
         Figure title; the model and its parameters are appended.
 
     Notes
     -----
     In each panel the standing layer ``u`` is filled from the table up and the rolling layer
-    is drawn on top of it, from ``u`` to ``u + v``, in a second colour; the panel's corner
-    gives ``max v`` of that frame, since a thin rolling layer is hard to see at the scale of the
-    pile. The paper shows (Section 7) the initial configuration on the left of Figs. 9 and 12.
+    is drawn on top of it, from ``u`` to ``u + v``, in a second colour; below it a strip shows
+    ``v`` alone on one scale for the figure (the largest ``v`` of the frames shown), since a
+    thin rolling layer is hard to see at the scale of the pile. The paper shows (Section 7)
+    the initial configuration on the left of Figs. 9 and 12.
     """
     plt = agg()
-    picks = pick_times(ds["time"].values, times)
-    rows = max(1, (len(picks) + 1) // 2)
-    fig, axes = plt.subplots(rows, 2, figsize=(9.0, 2.55 * rows + 0.5), squeeze=False,
-                             sharex=True, sharey=True)
+    groups = shown_groups(ds, pick_times(ds["time"].values, times))
+    rows = max(1, (len(groups) + 1) // 2)
+    fig = plt.figure(figsize=(9.0, 3.0 * rows + 0.5), layout="constrained")
+    grid = fig.add_gridspec(2 * rows, 2, height_ratios=[3.0, 1.0] * rows)
     x = ds["x"].values
+    times_all = ds["time"].values
     ylim = _layer_limits(ds)
-    for k, ax in enumerate(axes.flat):
-        if k >= len(picks):
-            ax.set_visible(False)
-            continue
-        i = picks[k]
+    v_top = max((float(ds["v"].values[g[0]].max()) for g in groups), default=0.0)
+    first = strip0 = None
+    for k, group in enumerate(groups):
+        r, c = divmod(k, 2)
+        ax = fig.add_subplot(grid[2 * r, c], sharex=first, sharey=first)
+        strip = fig.add_subplot(grid[2 * r + 1, c], sharex=ax, sharey=strip0)
+        first, strip0 = first or ax, strip0 or strip
+        i = group[0]
         u, v = ds["u"].values[i], ds["v"].values[i]
-        _draw_layers(ax, x, u, v, legend=k == 0)
-        ax.set_title(f"t = {float(ds['time'].values[i]):.3g}", fontsize=9)
-        ax.text(0.02, 0.95, f"max v = {float(v.max()):.3g}", transform=ax.transAxes,
-                fontsize=7, va="top")
+        draw_layers(ax, x, u, v, legend=k == 0)
+        draw_rolling_strip(strip, x, v, v_top)
+        ax.set_title(group_title(times_all, group))
         ax.set_ylim(*ylim)
         ax.set_xlim(float(x[0]), float(x[-1]))
-        if k % 2 == 0:
-            ax.set_ylabel("height [L]")
-        if k >= len(picks) - 2:
-            ax.set_xlabel(label("x"))
-            ax.xaxis.set_tick_params(labelbottom=True)
-    fig.suptitle(heading(ds, title), fontsize=10)
-    fig.tight_layout()
+        ax.tick_params(labelbottom=False)
+        if c == 0:
+            ax.set_ylabel(axis_label("u", ds, "height"))
+            strip.set_ylabel(axis_label("v", ds, "v"))
+        else:
+            ax.tick_params(labelleft=False)
+            strip.tick_params(labelleft=False)
+        if k >= len(groups) - 2:
+            strip.set_xlabel(axis_label("x", ds))
+    fig.suptitle(heading(ds, title))
     return save_figure(fig, path)
 
 
+@styled
 def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float] | None = None,
                 title: str = "") -> Path:
     """Where the standing layer grew: ``u(t) - u(0)`` at a few times, one panel per result.
@@ -226,24 +306,24 @@ def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float]
         ax = axes[0, c]
         x = ds["x"].values
         u = ds["u"].values
-        picks = pick_times(ds["time"].values, times)
-        for k, i in enumerate(picks):
-            if i == 0:
-                continue
-            ax.plot(x, u[i] - u[0], color=cmap(k / max(1, len(picks) - 1)), lw=1.2,
-                    label=f"t = {float(ds['time'].values[i]):.3g}")
-        ax.set_title(heading(ds, ""), fontsize=9)
-        ax.set_xlabel(label("x"))
-        ax.grid(True, lw=0.3)
+        picks = [i for i in pick_times(ds["time"].values, times) if i != 0]
+        groups = distinct_frames([u], picks)
+        for k, group in enumerate(groups):
+            i = group[0]
+            ax.plot(x, u[i] - u[0], color=cmap(0.9 * k / max(1, len(groups) - 1)), lw=1.2,
+                    label=group_title(ds["time"].values, group))
+        ax.set_title(heading(ds, "", width=40))
+        ax.set_xlabel(axis_label("x", ds))
         if c == 0:
-            ax.set_ylabel("growth of the standing layer u(t) - u(0) [L]", fontsize=8)
-            ax.legend(fontsize=7)
+            ax.set_ylabel(axis_label("u", ds, "growth of the standing layer u(t) - u(0)"))
+        ax.legend()
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
 
+@styled
 def animate(ds: Any, path: str | Path, title: str = "", fps: int = 10,
             dpi: int = 80) -> Path:
     """Animate every saved frame of a 1-D run: the layers (as in the paper figure) over time.
@@ -297,16 +377,16 @@ def _animation_figure(ds: Any, title: str, dpi: int, blit: bool) -> tuple[Any, A
                                   gridspec_kw={"height_ratios": [3, 1]})
     ax.set_ylim(*_layer_limits(ds))
     ax.set_xlim(float(x[0]), float(x[-1]))
-    ax.set_xlabel(label("x"))
-    ax.set_ylabel("height [L]")
+    ax.set_xlabel(axis_label("x", ds))
+    ax.set_ylabel(axis_label("u", ds, "height"))
     ax.set_title(heading(ds, title, width=70), fontsize=9)
     ax.legend(handles=[Patch(color=_U_COLOR, label="standing layer u"),
                        Patch(color=_V_COLOR, label="rolling layer v (on top of u)")],
               fontsize=7, loc="upper right", framealpha=0.9)
     ax2.plot(times, ds["mass"].values, color="0.3", lw=1.0)
     ax2.ticklabel_format(axis="y", useOffset=False)
-    ax2.set_xlabel(label("time"))
-    ax2.set_ylabel(label("mass"), fontsize=8)
+    ax2.set_xlabel(axis_label("time", ds))
+    ax2.set_ylabel(axis_label("mass", ds), fontsize=8)
     fig.tight_layout()
     (u_line,) = ax.plot(x, us[0], color=_U_EDGE, lw=0.8, animated=blit)
     (h_line,) = ax.plot(x, us[0] + vs[0], color=_V_COLOR, lw=0.9, animated=blit)

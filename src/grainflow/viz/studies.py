@@ -9,11 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.viz.common import agg, save_figure
+from grainflow.viz.common import agg, save_figure, styled
+from grainflow.viz.labels import typeset
 
 __all__ = ["plot_convergence", "plot_mass_vs_beta"]
 
 
+@styled
 def plot_convergence(studies: Sequence[Any], path: str | Path) -> Path:
     """Log-log plot of the errors against the reference (solid) and of the differences between
     consecutive members (dashed), one panel per layer, with a first-order slope."""
@@ -46,17 +48,17 @@ def plot_convergence(studies: Sequence[Any], path: str | Path) -> Path:
             if parameter == "cfl":
                 ax.invert_xaxis()
         ax.set_yscale("log")
-        ax.set_xlabel("n" if parameter == "n" else "cfl (the step, as a fraction of the "
-                      "stable one)")
-        ax.set_ylabel(f"error of {layer} at T")
-        ax.set_title(f"{'standing layer u' if layer == 'u' else 'rolling layer v'}", fontsize=9)
+        ax.set_xlabel("$n$ (cells)" if parameter == "n" else "cfl (the step, as a fraction "
+                      "of the stable one)")
+        ax.set_ylabel(typeset(f"error of {layer} at t = T"))
+        ax.set_title(typeset("standing layer u" if layer == "u" else "rolling layer v"))
         ax.grid(True, which="major", lw=0.3)
         ax.legend(fontsize=5.5)
     if studies:
         st = studies[0]
         ref = f"{int(st.reference)}" if parameter == "n" else f"{st.reference:g}"
-        fig.suptitle(f"{st.scenario}: errors at T = {st.time:g} against {parameter} = {ref}"
-                     + (f" (n = {st.mesh})" if parameter == "cfl" else ""), fontsize=10)
+        fig.suptitle(typeset(f"{st.scenario}: errors at T = {st.time:g} against {parameter} = "
+                             f"{ref}" + (f" (n = {st.mesh})" if parameter == "cfl" else "")))
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -64,8 +66,7 @@ def plot_convergence(studies: Sequence[Any], path: str | Path) -> Path:
 # --- mass versus beta (closing remark of Section 7) ---------------------------------------------
 
 
-
-
+@styled
 def plot_mass_vs_beta(study: Any, path: str | Path) -> Path:
     """The relative corrected mass change against beta, one colour per model, one line per
     mesh (darker: finer)."""
@@ -77,7 +78,7 @@ def plot_mass_vs_beta(study: Any, path: str | Path) -> Path:
         for j, n in enumerate(study.ns):
             rel = np.asarray(study.relative[m][j], dtype=float)
             size = np.maximum(np.abs(rel), 1e-17)  # exact zeros drawn at the round-off floor
-            label = m if len(study.ns) == 1 else f"{m}, n={n}"
+            label = m if len(study.ns) == 1 else f"{m}, $n$ = {n}"
             style = dict(color=f"C{c}", alpha=shades[j])
             ax.semilogy(b, size, "-", lw=1.0, label=label, **style)
             gain = rel > 0
@@ -95,11 +96,11 @@ def plot_mass_vs_beta(study: Any, path: str | Path) -> Path:
             a.set_xscale("log", base=2)
             a.set_xticks(b, [f"{x:g}" for x in b])
             a.minorticks_off()
-        a.set_xlabel("beta")
+        a.set_xlabel(typeset("beta"))
         a.grid(True, lw=0.3)
     ax.legend(fontsize=6, loc="best")
     meshes = ", ".join(str(n) for n in study.ns)
-    fig.suptitle(f"{study.scenario}: mass gained (+) or lost (-) by the scheme at the end "
-                 f"(n = {meshes})", fontsize=10)
+    fig.suptitle(f"{study.scenario}: mass gained (+) or lost (−) by the scheme at the end "
+                 f"($n$ = {meshes})")
     fig.tight_layout()
     return save_figure(fig, path)
