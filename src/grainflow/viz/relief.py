@@ -202,12 +202,12 @@ def draw_outlines(ax: Any, x: np.ndarray, y: np.ndarray, outlines: Outlines) -> 
     box = extent(x, y)
     if outlines.walls is not None and outlines.walls.any():
         ax.imshow(np.ma.masked_where(~outlines.walls, np.ones(outlines.walls.shape)),
-                  origin="lower", extent=box, cmap="gray", vmin=0.0, vmax=1.0 / 0.62,
+                  origin="lower", extent=box, cmap="gray", vmin=0.0, vmax=1.0 / float(_WALL_FILL),
                   interpolation="nearest")
         drawn.append(_outline(ax, x, y, outlines.walls, "walls", color=_WALL_LINE, lw=1.0))
     if outlines.table is not None and not outlines.table.all():
         drawn.append(_outline(ax, x, y, outlines.table, "table-edge", color=_EDGE, lw=1.1))
-    if _source_shown(outlines):
+    if outlines.source is not None and _source_shown(outlines):
         drawn.append(_outline(ax, x, y, outlines.source, "source", color=_SOURCE, lw=1.0,
                               ls=(0, (3, 2))))
     return drawn
