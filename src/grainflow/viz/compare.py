@@ -12,6 +12,7 @@ import numpy as np
 
 from grainflow.viz.common import agg, distinct_frames, pick_frames, save_figure, styled
 from grainflow.viz.labels import axis_label, typeset
+from grainflow.viz.profiles import model_style
 
 __all__ = ["plot_comparison"]
 
@@ -132,11 +133,9 @@ def _profile_panel(ax: Any, m: str, ds: Any, picks_t: np.ndarray, cmap: Any) -> 
 
 def _max_height_panel(ax2: Any, results: Mapping[str, Any]) -> None:
     """``max(u+v)`` against time for every model, with the initial levels dotted."""
-    styles = ("-", "--", "-.", ":")
     for k, (m, ds) in enumerate(results.items()):
         # distinct dashes and widths, so that models with the same curve stay visible
-        ax2.plot(ds["time"].values, ds["max_height"].values, color=f"C{k}",
-                 ls=styles[k % len(styles)], lw=2.4 - 0.4 * (k % 4), label=m)
+        ax2.plot(ds["time"].values, ds["max_height"].values, label=m, **model_style(k))
     h0s = {round(float(ds["max_height"].values[0]), 12) for ds in results.values()}
     for h0 in h0s:
         ax2.axhline(h0, color="0.4", lw=0.7, ls=":")

@@ -27,6 +27,7 @@ from grainflow.viz.common import (
     animation_formats,
     animation_suffix,
     distinct_frames,
+    first_busy,
     group_title,
     heading,
     pick_frames,
@@ -130,7 +131,9 @@ def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
     for c, ds in enumerate(results):
         ax = fig.add_subplot(grid[0, 2 * c:2 * c + 2], sharex=first, sharey=first)
         first = first or ax
-        groups = shown_groups(ds, pick_frames(ds["time"].values, frames))
+        start = first_busy([ds["u"].values, ds["v"].values])
+        groups = shown_groups(ds, [start + j for j in
+                                   pick_frames(ds["time"].values[start:], frames)])
         draw_profiles(ax, ds, groups, cmap, t_range)
         ax.set_title(heading(ds, "", width=40))
         ax.set_xlabel(axis_label("x", ds))
@@ -152,7 +155,7 @@ def plot_profiles(results: Sequence[Any], path: str | Path, title: str = "",
         over.plot(t, h - h[0], label=name, **model_style(k))
     mass.set_ylabel(axis_label("mass", results[0] if results else None))
     over.set_ylabel(axis_label("max_height", results[0] if results else None,
-                               "overshoot max(u+v)(t) - max(u+v)(0)"))
+                               "rise of max(u+v) since t = 0"))
     for a in (mass, over):
         a.set_xlabel(axis_label("time", results[0] if results else None))
         a.legend(loc="best")
@@ -192,19 +195,24 @@ def draw_layers(ax: Any, x: np.ndarray, u: np.ndarray, v: np.ndarray, *,
     ax.plot(x, u, color=_U_EDGE, lw=0.8)
     ax.fill_between(x, u, h, where=v > 0, color=_V_COLOR, lw=0, interpolate=True,
                     label="rolling layer $v$ (on top of $u$)")
-    ax.plot(x, h, color=_V_COLOR, lw=0.9)
+    # the top of the rolling layer where there is one (elsewhere it is the top of u)
+    thick = v > 1e-3 * float(h.max(initial=0.0))  # thinner is less than a pixel
+    rolling = np.convolve(thick, np.ones(3), mode="same").astype(bool)
+    ax.plot(x, np.where(rolling, h, np.nan), color=_V_COLOR, lw=0.9)
     if legend:
         ax.legend(loc="upper right")
 
 
-def draw_rolling_strip(ax: Any, x: np.ndarray, v: np.ndarray, top: float) -> None:
-    """The rolling layer ``v`` alone into ``ax``, at its own scale (0 to ``top``), with its
-    maximum written in the corner: ``v`` is often a hundredth of ``u``, invisible above it."""
+def draw_rolling_strip(ax: Any, x: np.ndarray, v: np.ndarray, floor: float = 0.0) -> None:
+    """The rolling layer ``v`` alone into ``ax``, at its own scale (0 to its maximum, but no
+    less than ``floor``), with its maximum written in the corner: ``v`` is often a hundredth of
+    ``u``, invisible above it."""
     ax.fill_between(x, 0.0, v, color=_V_COLOR, alpha=0.35, lw=0)
     ax.plot(x, v, color=_V_COLOR, lw=0.9)
+    top = max(float(v.max(initial=0.0)), floor)
     ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)
-    ax.text(0.01, 0.93, f"max $v$ = {float(v.max(initial=0.0)):.3g}", transform=ax.transAxes,
-            fontsize=7, va="top")
+    ax.text(0.99, 0.93, f"max $v$ = {float(v.max(initial=0.0)):.3g}", transform=ax.transAxes,
+            fontsize=7, va="top", ha="right")
 
 
 def _layer_limits(ds: Any) -> tuple[float, float]:
@@ -237,8 +245,9 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
     -----
     In each panel the standing layer ``u`` is filled from the table up and the rolling layer
     is drawn on top of it, from ``u`` to ``u + v``, in a second colour; below it a strip shows
-    ``v`` alone on one scale for the figure (the largest ``v`` of the frames shown), since a
-    thin rolling layer is hard to see at the scale of the pile. The paper shows (Section 7)
+    ``v`` alone at its own scale (but no finer than a thousandth of the largest ``v`` shown,
+    so that round-off is not blown up), since a thin rolling layer is hard to see at the scale
+    of the pile. The paper shows (Section 7)
     the initial configuration on the left of Figs. 9 and 12.
     """
     plt = agg()
@@ -250,16 +259,16 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
     times_all = ds["time"].values
     ylim = _layer_limits(ds)
     v_top = max((float(ds["v"].values[g[0]].max()) for g in groups), default=0.0)
-    first = strip0 = None
+    first = None
     for k, group in enumerate(groups):
         r, c = divmod(k, 2)
         ax = fig.add_subplot(grid[2 * r, c], sharex=first, sharey=first)
-        strip = fig.add_subplot(grid[2 * r + 1, c], sharex=ax, sharey=strip0)
-        first, strip0 = first or ax, strip0 or strip
+        strip = fig.add_subplot(grid[2 * r + 1, c], sharex=ax)
+        first = first or ax
         i = group[0]
         u, v = ds["u"].values[i], ds["v"].values[i]
         draw_layers(ax, x, u, v, legend=k == 0)
-        draw_rolling_strip(strip, x, v, v_top)
+        draw_rolling_strip(strip, x, v, floor=1e-3 * v_top)
         ax.set_title(group_title(times_all, group))
         ax.set_ylim(*ylim)
         ax.set_xlim(float(x[0]), float(x[-1]))
@@ -269,7 +278,6 @@ def plot_paper_figure(ds: Any, path: str | Path, times: Sequence[float] | None =
             strip.set_ylabel(axis_label("v", ds, "v"))
         else:
             ax.tick_params(labelleft=False)
-            strip.tick_params(labelleft=False)
         if k >= len(groups) - 2:
             strip.set_xlabel(axis_label("x", ds))
     fig.suptitle(heading(ds, title))
