@@ -7,18 +7,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
 import numpy as np
 import pytest
 import xarray as xr
 
-matplotlib.use("Agg")
-
-from grainflow.many.workflows import map_outlines  # noqa: E402
-from grainflow.scenarios import Scenario  # noqa: E402
-from grainflow.viz import common, compare, maps, profiles  # noqa: E402
-from grainflow.viz.labels import axis_label, heading, typeset, typeset_units  # noqa: E402
-from grainflow.viz.relief import Outlines, contour_step  # noqa: E402
+from grainflow.many.workflows import map_outlines
+from grainflow.scenarios import Scenario
+from grainflow.viz import common, compare, maps, profiles
+from grainflow.viz.labels import axis_label, heading, typeset, typeset_units
+from grainflow.viz.relief import Outlines, contour_step
 
 ATTRS = {"model": "discrete", "alpha": 1.0, "beta": 0.5, "gamma": 1.0}
 
