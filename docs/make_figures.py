@@ -3,12 +3,13 @@
     python docs/make_figures.py                 # all of them (a few minutes)
     python docs/make_figures.py crater wall     # only the jobs named
     python docs/make_figures.py --list          # the jobs and the figures each makes
-    python docs/make_figures.py --keep results  # keep the results and full-colour figures
+    python docs/make_figures.py --keep results  # keep the results, figures and logs
 
 Each job runs the command-line commands docs/paper.md and docs/2d.md give for its figures
 (in this process, through ``grainflow.cli.main``), in a folder of its own, and copies the
-figures into docs/figures reduced to an adaptive palette of 256 colours (to keep the
-repository small). The jobs and what they make:
+figures into docs/figures, reduced to an adaptive palette of 256 colours where that changes no
+colour visibly (to keep the repository small; maps keep their full colour). The jobs and what
+they make:
 
 ========================  ===============================================================
 job                       figures
@@ -106,33 +107,46 @@ def _examples() -> None:
 _examples()
 
 
+#: The largest change of a colour channel (of 255) the palette may make; beyond it (a map
+#: whose colour scale needs more than 256 colours) the figure is kept in full colour.
+PALETTE_ERROR = 8
+
+
 def _reduced(source: Path, target: Path) -> None:
-    """``source`` written to ``target`` with an adaptive palette of 256 colours."""
+    """``source`` written to ``target`` with an adaptive palette of 256 colours when that
+    changes no pixel by more than :data:`PALETTE_ERROR`, else in full colour."""
+    import numpy as np
     from PIL import Image
 
     with Image.open(source) as im:
-        im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT,
-                                   dither=Image.Dither.NONE).save(target, optimize=True)
+        rgb = im.convert("RGB")
+        reduced = rgb.quantize(colors=256, method=Image.Quantize.MAXCOVERAGE,
+                               dither=Image.Dither.NONE)
+        error = np.abs(np.asarray(rgb, dtype=int) - np.asarray(reduced.convert("RGB"),
+                                                               dtype=int)).max()
+        (reduced if error <= PALETTE_ERROR else rgb).save(target, optimize=True)
 
 
 def run_job(name: str, commands: list[Command], figures: dict[str, str], folder: Path
             ) -> list[Path]:
     """Run one job's commands in ``folder`` and copy its figures into docs/figures."""
+    import contextlib
+
     from grainflow.cli import main
 
     folder.mkdir(parents=True, exist_ok=True)
-    for command in commands:
-        if callable(command):
-            command(folder)
-            continue
-        args = [a.replace("{out}", str(folder)) for a in command]
-        if args[0] in ("run", "example", "compare", "convergence") or args[:1] == ["study"]:
-            args.append("-q")
-        try:
-            main.main(args, prog_name="grainflow", standalone_mode=False)
-        except SystemExit as exc:  # click's exit after a successful command
-            if exc.code not in (0, None):
-                raise
+    with open(folder / "log.txt", "w") as log, contextlib.redirect_stdout(log):
+        for command in commands:
+            if callable(command):
+                command(folder)
+                continue
+            args = [a.replace("{out}", str(folder)) for a in command] + ["-q"]
+            print("grainflow", " ".join(args), flush=True)
+            try:
+                main.main(args, prog_name="grainflow", standalone_mode=False)
+            except SystemExit as exc:  # click's exit after a successful command
+                if exc.code not in (0, None):
+                    raise
     written = []
     for made, kept in figures.items():
         target = FIGURES / kept
