@@ -168,8 +168,11 @@ def map_figure(ds: Any, times: Sequence[float] | None = None, title: str = "",
     us, vs = ds["u"].values, ds["v"].values
     outlines = outlines or Outlines.rectangle(us.shape[1:])
     aspect = float(np.ptp(y) / np.ptp(x)) if np.ptp(x) > 0 else 1.0
-    fig = plt.figure(figsize=(2.5 * cols + (3.3 if sections else 0.0) + 1.2,
-                              2 * 2.5 * min(1.6, max(0.6, aspect)) + 0.7), layout="constrained")
+    # a map at least 2 in high (room for its colour bar's label), at most 5 in wide
+    high = float(np.clip(2.5 * aspect, 2.0, 4.0))
+    wide = float(np.clip(high / aspect, 1.6, 5.0))
+    fig = plt.figure(figsize=(wide * cols + (3.3 if sections else 0.0) + 1.2,
+                              2 * (high + 0.45) + 0.7), layout="constrained")
     grid = fig.add_gridspec(2, cols + int(sections),
                             width_ratios=[1.0] * cols + ([1.45] if sections else []))
     first = fig.add_subplot(grid[0, 0])

@@ -157,7 +157,7 @@ def draw_elevation(ax: Any, x: np.ndarray, y: np.ndarray, u: np.ndarray, *, norm
         dx = float(x[1] - x[0])
         dy = float(y[1] - y[0])
         shading = hillshade(np.where(on, u, 0.0), dx, dy)
-        shading[~on, 3] = 0.0
+        shading[~on | (u <= 0), 3] = 0.0  # nothing to shade on the bare table
         ax.imshow(shading, origin="lower", extent=box, interpolation="nearest")
     step = step or contour_step(float(norm.vmax))
     levels = np.arange(step, float(norm.vmax), step)
