@@ -1,8 +1,13 @@
 """Figures and animations of results.
 
-- :mod:`~grainflow.viz.common`: the backend, atomic saving, frames, headings, animation writers;
+- :mod:`~grainflow.viz.common`: the house style, the backend, atomic saving, frames, animation
+  writers;
+- :mod:`~grainflow.viz.labels`: axis labels from the field table, units and Greek letters
+  typeset, headings;
 - :mod:`~grainflow.viz.profiles`: 1-D profiles, the paper's figure layout, growth, animations;
-- :mod:`~grainflow.viz.maps`: 2-D shaded maps, sections, animations;
+- :mod:`~grainflow.viz.relief`: one 2-D map drawn into a given ``Axes`` (elevation, hillshade,
+  contours, the table's edge, walls, source, sections);
+- :mod:`~grainflow.viz.maps`: 2-D maps with their sections, radial sections, animations;
 - :mod:`~grainflow.viz.studies`: the figures of the convergence and mass-versus-beta studies;
 - :mod:`~grainflow.viz.compare`: the figure of several models on one scenario.
 """

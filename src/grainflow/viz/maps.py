@@ -1,13 +1,16 @@
 """Figures of 2-D results: shaded height maps of the layers, sections, and animations.
 
-* :func:`plot_maps` -- the standing layer ``u`` as a shaded relief and the rolling layer ``v``
-  as a height map, one column per chosen time, with a common colour scale per row.
+* :func:`plot_maps` -- the standing layer ``u`` coloured by height under a hillshade, with
+  contours, and the rolling layer ``v`` on a log scale, one column per chosen time with one
+  colour scale per row, the table's edge, walls and source footprint as lines, and beside them
+  the sections along x and the diagonal (the maps are drawn by :mod:`grainflow.viz.relief`).
 * :func:`plot_sections` -- ``u`` along the x-axis and along the diagonal through a point, the
   measure of how far the four-direction pile is from round (docs/2d.md).
 * :func:`animate_maps` -- every saved frame as a GIF (Pillow) or MP4 (ffmpeg).
 
 Written with the non-interactive Agg backend, atomically, through
-:func:`grainflow.viz.common.save_figure`; axis labels come from :mod:`grainflow.fields`.
+:func:`grainflow.viz.common.save_figure`, in the house style; axis labels come from
+:func:`grainflow.viz.labels.axis_label`.
 """
 
 from __future__ import annotations
@@ -157,10 +160,12 @@ def section_centre(ds: Any, outlines: Outlines | None = None) -> tuple[float, fl
             float((weight.sum(axis=1) * y).sum() / total))
 
 
+@styled
 def map_figure(ds: Any, times: Sequence[float] | None = None, title: str = "",
                frames: int = 4, outlines: Outlines | None = None, sections: bool = True,
                centre: tuple[float, float] | None = None) -> Any:
-    """The figure of :func:`plot_maps`, not saved (for a caller that adds to it)."""
+    """The figure of :func:`plot_maps`, drawn in the house style and not saved (for a caller
+    that adds to it)."""
     plt = agg()
     groups = map_frames(ds, times, frames)
     cols = max(1, len(groups))

@@ -1,13 +1,17 @@
 """Figures of results: profiles of the layers, the paper's figure layout, and animations.
 
-Axis labels come from the field table in :mod:`grainflow.fields`. Figures are written with the
-non-interactive Agg backend, atomically (a half-written image or animation is never left
-behind).
+Axis labels come from the field table in :mod:`grainflow.fields`, typeset by
+:func:`grainflow.viz.labels.axis_label`. Figures are written with the non-interactive Agg
+backend, in the house style, atomically (a half-written image or animation is never left
+behind). Frames that look alike (:func:`~grainflow.viz.common.distinct_frames`) are drawn once.
 
-* :func:`plot_profiles` -- one column per result: u and u+v at a few times, max(u+v) and mass.
+* :func:`plot_profiles` -- a panel per result on shared axes: u and u+v at a few times; then the
+  mass of every result on one axis and the rise of max(u+v) on another.
 * :func:`plot_paper_figure` -- the layout of Figs. 9-14 of the paper: two panels a row, one
   panel per saved time (t = 0, 0.5, 1, 2, 3, 4 by default), the standing layer filled and the
-  rolling layer drawn on top of it.
+  rolling layer drawn on top of it, and below each the rolling layer at its own scale.
+* :func:`draw_layers`, :func:`draw_rolling_strip`, :func:`draw_profiles` -- the same drawings
+  into a given ``Axes``, for figures of one's own.
 * :func:`animate` -- every saved frame of a run, as a GIF (Pillow) or an MP4 (ffmpeg).
 
 The helpers every figure shares are in :mod:`grainflow.viz.common`.
