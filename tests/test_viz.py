@@ -216,3 +216,16 @@ def test_contour_step_is_round() -> None:
         mantissa = step / 10.0 ** np.floor(np.log10(step) + 1e-9)
         assert min(abs(mantissa - m) for m in (1.0, 2.0, 2.5, 5.0)) < 1e-9
         assert 3 <= top / step <= 8 + 1e-9  # about eight lines, never fewer than three
+
+
+def test_comparison_leaves_out_times_when_no_model_changed(capture: list[Any]) -> None:
+    moving = {"a": _dataset_1d("a", 0.3, frames=9), "b": _dataset_1d("b", 0.2, frames=9)}
+    still = {"a": _dataset_1d("a", 0.3, frames=9, still_after=2),
+             "b": _dataset_1d("b", 0.2, frames=9, still_after=2)}
+    for results in (moving, still):
+        compare.plot_comparison(results, "c.png", frames=5)
+    drawn = []
+    for fig in capture:
+        panel = next(ax for ax in fig.axes if ax.get_title().startswith("a\n"))
+        drawn.append(sum(line.get_label().startswith("$u+v$") for line in panel.lines))
+    assert drawn == [5, 2]  # frames 0 and 2; 4, 6 and 8 are alike to 2 in both models
