@@ -21,7 +21,7 @@ LAYERS: dict[str, set[str]] = {
     "run": {"kernels", "models", "scenarios", "errors", "grids", "limits", "io", "fields",
             "diagnostics", "locks", "readers", "cf", "units", "examples"},
     "viz": {"fields", "io", "errors"},
-    "exporters": {"fields", "io", "errors"},
+    "exporters": {"fields", "units", "io", "errors"},
     "many": {"models", "scenarios", "run", "viz", "errors", "grids", "io", "fields",
              "diagnostics", "locks", "limits", "threads", "examples", "readers"},
 }

@@ -16,6 +16,7 @@ import numpy as np
 
 from grainflow.errors import ExportError
 from grainflow.fields import FIELDS
+from grainflow.units import NONDIMENSIONAL
 
 __all__ = ["FIELD_NAMES", "Frame", "Georef", "georef", "pick_frame", "units_of"]
 
@@ -95,8 +96,15 @@ def georef(ds: Any, what: str) -> Georef:
 
 
 def units_of(ds: Any, name: str) -> str:
-    """The ``units`` attribute of variable ``name``, else the field table's, else ``""``."""
-    if name in ds.variables and "units" in ds[name].attrs:
-        return str(ds[name].attrs["units"])
+    """The ``units`` attribute of variable ``name`` (its ``scale`` in a nondimensional result,
+    ``"L2"``), else the field table's nondimensional scale, else ``""``."""
+    if name in ds.variables:
+        attrs = ds[name].attrs
+        if attrs.get("units") == "1" and "scale" in attrs:
+            return str(attrs["scale"])
+        if "units" in attrs:
+            return str(attrs["units"])
     meta = FIELDS.get(name)
-    return meta.units if meta is not None else ""
+    if meta is None:
+        return ""
+    return NONDIMENSIONAL.scale(meta.dimension(2 if "y" in ds.dims else 1))
