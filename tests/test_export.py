@@ -256,8 +256,10 @@ def test_the_diagnostics_csv_has_a_row_per_frame_and_units_from_the_result(
     ds["volume"].attrs["units"] = "m3"  # units flow from the result's attributes
     grainflow.export(ds, tmp_path / "d.csv")
     header = (tmp_path / "d.csv").read_text().splitlines()[0].split(",")
-    assert header[0] == f"time [{ds['time'].attrs['units']}]"
-    assert "volume [m3]" in header and f"mass [{ds['mass'].attrs['units']}]" in header
+    # a nondimensional result (units "1") names its scale; a unit set on a variable wins
+    assert ds["time"].attrs["units"] == "1" and ds["mass"].attrs["units"] == "1"
+    assert header[0] == f"time [{ds['time'].attrs['scale']}]" == "time [T]"
+    assert "volume [m3]" in header and "mass [L3]" in header
     values = np.loadtxt(tmp_path / "d.csv", delimiter=",", skiprows=1)
     assert values.shape == (ds.sizes["time"], len(header))
     for col, name in enumerate(h.split(" [")[0] for h in header):
