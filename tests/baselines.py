@@ -4,7 +4,8 @@ A change that is meant to make the code faster or tidier must not change a singl
 a run computes. :data:`CASES` are small runs of every shipped example with every model it
 accepts (1-D examples with all five, 2-D ones with the four that run in 2-D), with and without a
 source (one that depends on time too), with 4, 8 and 16 directions and both 2-D exchange slopes;
-``python tests/baselines.py`` records their frames, and ``tests/test_baselines.py`` runs them
+``python tests/baselines.py`` records their frames (``--missing``: only the cases the archive
+does not hold yet, as for a new example), and ``tests/test_baselines.py`` runs them
 again and compares. Record them again only when a change is meant to change results, and say
 so in its commit.
 """
@@ -41,12 +42,15 @@ CASES: list[tuple[str, dict[str, Any]]] = [
 EXAMPLES_1D = ("cavity-fill", "conveyor", "corner", "example-7.1", "example-7.2",
                "geyser-cavity", "geyser-ledge", "pile", "stationary-pile")
 EXAMPLES_2D = ("cone", "crater", "diamond", "pyramid", "wall")
+#: The examples whose grid is a raster's (``[grid] from``): run on their own grid, shorter.
+EXAMPLES_RASTER = ("stockpile",)
 MODELS_1D = ("discrete", "discrete-conservative", "hk", "modified", "bcre")
 MODELS_2D = ("discrete", "discrete-conservative", "hk", "modified")
 
 CASES += [
     *[(ex, {**_1D, "run.t_end": 1.0, "model.name": m}) for ex in EXAMPLES_1D for m in MODELS_1D],
     *[(ex, {**_2D, "run.t_end": 1.0, "model.name": m}) for ex in EXAMPLES_2D for m in MODELS_2D],
+    *[(ex, {"run.t_end": 600.0, "model.name": m}) for ex in EXAMPLES_RASTER for m in MODELS_2D],
     # the 2-D options a model accepts: the 8-direction stencil, the axis exchange slope
     *[("cone", {**_2D, "run.t_end": 1.0, "model.name": m, "model.directions": 8})
       for m in ("discrete", "discrete-conservative")],
@@ -88,10 +92,16 @@ def run_case(example: str, overrides: dict[str, Any]) -> dict[str, np.ndarray]:
 CASES = _unique(CASES)
 
 
-def record() -> None:
-    """Run every case and write the archive."""
-    arrays = {}
+def record(missing_only: bool = False) -> None:
+    """Run every case (``missing_only``: only those the archive does not hold yet, keeping
+    the others as recorded) and write the archive."""
+    arrays: dict[str, np.ndarray] = {}
+    if missing_only and DATA.exists():
+        with np.load(DATA) as old:
+            arrays = {name: old[name] for name in old.files}
     for example, overrides in CASES:
+        if f"{key(example, overrides)}/u" in arrays:
+            continue
         for name, value in run_case(example, overrides).items():
             arrays[f"{key(example, overrides)}/{name}"] = value
     DATA.parent.mkdir(exist_ok=True)
@@ -101,4 +111,4 @@ def record() -> None:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).parent))
-    record()
+    record(missing_only="--missing" in sys.argv[1:])

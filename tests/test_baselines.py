@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines import CASES, DATA, EXAMPLES_1D, EXAMPLES_2D, key, run_case
+from baselines import CASES, DATA, EXAMPLES_1D, EXAMPLES_2D, EXAMPLES_RASTER, key, run_case
 
 
 @pytest.fixture(scope="module")
@@ -26,5 +26,5 @@ def test_run_is_bit_for_bit_the_recorded_one(recorded, example, overrides) -> No
 def test_every_example_is_recorded() -> None:
     from grainflow.examples import list_examples
 
-    assert set(EXAMPLES_1D) | set(EXAMPLES_2D) == set(list_examples())
+    assert set(EXAMPLES_1D) | set(EXAMPLES_2D) | set(EXAMPLES_RASTER) == set(list_examples())
     assert len({key(*c) for c in CASES}) == len(CASES)

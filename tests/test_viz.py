@@ -183,7 +183,7 @@ def test_paper_figure_drops_frames_alike_and_shows_the_rolling_layer(capture: li
 def test_labels_are_typeset_with_units_from_the_dataset() -> None:
     ds = _dataset_1d("a", 0.3)
     assert axis_label("u") == "standing layer $u$ [L]"
-    assert axis_label("mass") == "total mass [L$^{2}$]"
+    assert axis_label("mass") == "total mass [L²]"  # the scale of a nondimensional result
     assert axis_label("max_slope") == "max one-sided slope of $u$"  # dimensionless
     assert axis_label("time") == "time $t$ [T]"
     ds["time"].attrs["units"] = "s"

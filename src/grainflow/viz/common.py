@@ -110,10 +110,34 @@ def distinct_frames(layers: Sequence[np.ndarray], picks: Sequence[int], rtol: fl
     return groups
 
 
-def group_title(times: np.ndarray, group: Sequence[int]) -> str:
-    """``"t = 2"``, or ``"t = 2, 3, 4 (alike)"`` for a group of frames that look the same."""
-    shown = ", ".join(f"{float(times[i]):.3g}" for i in group)
-    return f"$t$ = {shown}" + (" (alike)" if len(group) > 1 else "")
+def time_text(t: float) -> str:
+    """A saved time as a title prints it: ``"0.25"``, ``"1500"`` (not ``"1.5e+03"``)."""
+    return f"{t:.4g}" if abs(t) < 1e5 else f"{t:.3e}"
+
+
+def group_title(times: np.ndarray, group: Sequence[int], unit: str = "") -> str:
+    """``"t = 2"``, or ``"t = 2, 3, 4 (alike)"`` for a group of frames that look the same;
+    ``unit`` (``"s"``) follows the times."""
+    shown = ", ".join(time_text(float(times[i])) for i in group)
+    return (f"$t$ = {shown}" + (f" {unit}" if unit else "")
+            + (" (alike)" if len(group) > 1 else ""))
+
+
+def local(ds: Any) -> Any:
+    """A 2-D result whose ``x``, ``y`` lie far from 0 (a raster's eastings and northings),
+    with both counted from its first node for figures; the offsets are kept in the
+    coordinates' ``origin`` attribute, which the axis labels name (``x - 500000 [m]``).
+    Other results are returned as they are."""
+    if "y" not in getattr(ds, "dims", ()) or ds.sizes.get("x", 0) < 2:
+        return ds
+    x0, y0 = float(ds["x"][0]), float(ds["y"][0])
+    span = max(float(ds["x"][-1]) - x0, float(ds["y"][-1]) - y0)
+    if max(abs(x0), abs(y0)) <= 10.0 * span:
+        return ds
+    out = ds.assign_coords(x=ds["x"] - x0, y=ds["y"] - y0)
+    out["x"].attrs = {**ds["x"].attrs, "origin": x0}
+    out["y"].attrs = {**ds["y"].attrs, "origin": y0}
+    return out
 
 
 def animation_formats() -> list[str]:

@@ -65,13 +65,35 @@ def axis_label(name: str, ds: Any = None, what: str | None = None) -> str:
         words = f"{words} {_SYMBOLS[name]}"
     units = typeset_units(_units(name, ds))
     words = typeset(words)
+    origin = _origin(name, ds)
+    if origin is not None and what is None:  # coordinates counted from a far-off origin
+        words = f"{words} − {origin:.10g}"
     return f"{words} [{units}]" if units else words
+
+
+def _origin(name: str, ds: Any) -> float | None:
+    """The ``origin`` a figure's coordinate ``name`` is counted from
+    (:func:`grainflow.viz.common.local`), or ``None``."""
+    if ds is None or name not in ("x", "y"):
+        return None
+    try:
+        origin = ds[name].attrs.get("origin")
+    except (KeyError, AttributeError):
+        return None
+    return None if origin is None else float(origin)
 
 
 def parameters(ds: Any) -> str:
     """``"α = 1, β = 0.5, γ = 1"``: the model's parameters in a result's attributes."""
     a = ds.attrs
-    return ", ".join(f"{GREEK[k]} = {float(a[k]):g}" for k in GREEK if k in a)
+    parts = []
+    for k in GREEK:
+        if k in a:
+            text = f"{GREEK[k]} = {float(a[k]):.4g}"
+            if k == "alpha" and "repose_angle" in a:  # given as an angle of repose
+                text += f" ({float(a['repose_angle']):g}°)"
+            parts.append(text)
+    return ", ".join(parts)
 
 
 def heading(ds: Any, title: str, width: int | None = 100) -> str:

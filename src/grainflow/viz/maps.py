@@ -29,6 +29,7 @@ from grainflow.viz.common import (
     first_busy,
     group_title,
     heading,
+    local,
     pick_frames,
     save_figure,
     styled,
@@ -167,6 +168,7 @@ def map_figure(ds: Any, times: Sequence[float] | None = None, title: str = "",
     """The figure of :func:`plot_maps`, drawn in the house style and not saved (for a caller
     that adds to it)."""
     plt = agg()
+    ds = local(ds)
     groups = map_frames(ds, times, frames)
     cols = max(1, len(groups))
     x, y = ds["x"].values, ds["y"].values
@@ -196,7 +198,8 @@ def map_figure(ds: Any, times: Sequence[float] | None = None, title: str = "",
         image, drawn = draw_elevation(top[c], x, y, us[i], norm=u_norm, outlines=outlines,
                                       step=step)
         contours = drawn if drawn is not None else contours
-        top[c].set_title(f"{group_title(t, group)}\nmax $u$ = {float(us[i].max()):.3g}",
+        top[c].set_title(f"{group_title(t, group, _time_unit(ds))}\n"
+                         f"max $u$ = {float(us[i].max()):.3g}",
                          color=colors[c])
         v_image = draw_rolling(bottom[c], x, y, vs[i], norm=v_norm, outlines=outlines)
         bottom[c].set_title(f"max $v$ = {float(vs[i].max()):.3g}")
@@ -231,6 +234,13 @@ def map_figure(ds: Any, times: Sequence[float] | None = None, title: str = "",
     return fig
 
 
+def _time_unit(ds: Any) -> str:
+    """The unit of time of a result with ``[units]`` (``"s"``), ``""`` for a nondimensional
+    one."""
+    units = str(ds["time"].attrs.get("units", "1")) if "time" in ds.variables else "1"
+    return "" if units == "1" else units
+
+
 def _section_panels(ax_h: Any, ax_v: Any, ds: Any, picks: Sequence[int], colors: Sequence[str],
                     centre: tuple[float, float]) -> None:
     """``u + v`` (``ax_h``) and ``v`` (``ax_v``) along the x-axis (solid) and the diagonal
@@ -244,7 +254,7 @@ def _section_panels(ax_h: Any, ax_v: Any, ds: Any, picks: Sequence[int], colors:
         for (_name, (s, (rows, cols))), ls in zip(paths.items(), ("-", "--"), strict=True):
             ax_h.plot(s, us[i][rows, cols] + vs[i][rows, cols], color=color, ls=ls, lw=1.2)
             ax_v.plot(s, vs[i][rows, cols], color=color, ls=ls, lw=1.0)
-    ax_h.set_title(f"sections through ({centre[0]:.3g}, {centre[1]:.3g})\n"
+    ax_h.set_title(f"sections through ({centre[0]:.4g}, {centre[1]:.4g})\n"
                    "(dotted on the last map; colours: the maps' times)")
     ax_h.set_ylabel(axis_label("u", ds, "height u+v"))
     ax_v.set_ylabel(axis_label("v", ds))
@@ -298,6 +308,7 @@ def plot_sections(ds: Any, path: str | Path, centre: tuple[float, float] | None 
     The default centre is the node where the last frame's ``u`` is largest.
     """
     plt = agg()
+    ds = local(ds)
     x, y = ds["x"].values, ds["y"].values
     us = ds["u"].values
     t = ds["time"].values
@@ -346,6 +357,7 @@ def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: 
     path = Path(path)
     suffix = animation_suffix(path)
     plt = agg()
+    ds = local(ds)
     t = ds["time"].values
     us, vs = ds["u"].values, ds["v"].values
     umax = float(us.max()) if us.size and us.max() > 0 else 1.0
