@@ -16,12 +16,13 @@ LAYERS: dict[str, set[str]] = {
     "kernels": set(),
     "models": {"kernels", "errors", "grids"},
     "reference": {"kernels", "models", "grids"},
-    "scenarios": {"kernels", "models", "errors", "grids", "limits", "readers"},
+    "scenarios": {"kernels", "models", "errors", "grids", "limits", "readers", "playback"},
     "run": {"kernels", "models", "scenarios", "errors", "grids", "limits", "io", "fields",
             "diagnostics", "locks", "readers"},
-    "viz": {"fields", "io", "errors"},
+    "viz": {"fields", "io", "errors", "playback"},
+    "report": {"viz", "fields", "io", "errors", "diagnostics", "playback"},
     "many": {"models", "scenarios", "run", "viz", "errors", "grids", "io", "fields",
-             "diagnostics", "locks", "limits", "threads", "examples", "readers"},
+             "diagnostics", "locks", "limits", "threads", "examples", "readers", "playback"},
 }
 
 

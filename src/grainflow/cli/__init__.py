@@ -19,6 +19,7 @@ from grainflow import __version__
 from grainflow.cli.common import (
     FIGURE_SUFFIXES,
     RESULT_SUFFIXES,
+    animation_options,
     at_least_one,
     check_animation_path,
     check_folder,
@@ -30,6 +31,7 @@ from grainflow.cli.common import (
     one_line_os_errors,
     overwrite_option,
     parse_set,
+    playback,
     print_summary,
     refuse_existing,
     run_and_write,
@@ -73,12 +75,14 @@ def main(ctx: click.Context) -> None:
 @click.option("--plot", type=click.Path(path_type=Path), help="Also write a figure (.png).")
 @click.option("--animate", type=click.Path(path_type=Path),
               help="Also write an animation of every saved frame (.gif, or .mp4 with ffmpeg).")
+@animation_options
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
 @threads_option
 @one_line_os_errors
 def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: tuple[str, ...],
-        plot: Path | None, animate: Path | None, quiet: bool, overwrite: bool) -> None:
+        plot: Path | None, animate: Path | None, fps: float | None,
+        size: tuple[int, int] | None, quiet: bool, overwrite: bool) -> None:
     """Run SCENARIO (a .toml file or an example's name) and print a summary.
 
     With --out DIR.zarr, every saved frame is appended as it is made (readable while the run
@@ -102,7 +106,7 @@ def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: 
     if plot is not None:
         write_figure([ds], plot, title=sc.name)
     if animate is not None:
-        write_animation(ds, animate, title=sc.name)
+        write_animation(ds, animate, sc.name, playback(fps, size, run=sc.run))
     print_summary(ds, out)
     for path in (plot, animate):
         if path is not None:
@@ -140,11 +144,13 @@ def models() -> None:
 @click.option("--model", "-m", "models_", help="Model(s) to run, comma-separated.")
 @click.option("--out", "-o", type=click.Path(path_type=Path), default=Path("."),
               show_default=True, help="Output folder.")
+@animation_options
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
 @threads_option
 @one_line_os_errors
-def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet: bool,
+def example(name: str | None, list_: bool, models_: str | None, out: Path,
+            fps: float | None, size: tuple[int, int] | None, quiet: bool,
             overwrite: bool) -> None:
     """Run the shipped example NAME with its own defaults (or --list them)."""
     from grainflow.examples import list_examples
@@ -168,10 +174,11 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
     from grainflow.many import workflows
 
     title = sc.title
+    rate_size = playback(fps, size, run=sc.run)
 
     def wrote(m: str, ds: Any, path: Path | None) -> None:
         print_summary(ds, path)
-        for written in guarded(workflows.example_figures, ds, out, name, m, title):
+        for written in guarded(workflows.example_figures, ds, out, name, m, title, rate_size):
             click.echo(f"  wrote {written}")
 
     results = workflows.run_models(scenarios, {m: out / f"{name}-{m}.nc" for m in names},
@@ -189,8 +196,10 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
               help="Figure file (.png, .pdf, .svg or .jpg; default: RESULT with .png).")
 @click.option("--animate", type=click.Path(path_type=Path),
               help="Also write an animation of every saved frame (.gif, or .mp4 with ffmpeg).")
+@animation_options
 @one_line_os_errors
-def plot(result: Path, out: Path | None, animate: Path | None) -> None:
+def plot(result: Path, out: Path | None, animate: Path | None, fps: float | None,
+         size: tuple[int, int] | None) -> None:
     """Plot a result file written by 'grainflow run'."""
     from grainflow.errors import ScenarioError, one_line
     from grainflow.io import open_result
@@ -214,7 +223,8 @@ def plot(result: Path, out: Path | None, animate: Path | None) -> None:
     for written in write_figure([ds], out, title=result.stem):
         click.echo(f"wrote {written}")
     if animate is not None:
-        click.echo(f"wrote {write_animation(ds, animate, title=result.stem)}")
+        chosen = playback(fps, size, scenario_text=str(ds.attrs.get("scenario", "")))
+        click.echo(f"wrote {write_animation(ds, animate, result.stem, chosen)}")
 
 
 @main.command()

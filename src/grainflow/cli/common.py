@@ -259,15 +259,68 @@ def write_figure(results: list[Any], path: Path, title: str) -> list[Path]:
     return result_figures(results, path, title)
 
 
-def write_animation(ds: Any, path: Path, title: str) -> Path:
-    """An animation of every saved frame of ``ds`` (:func:`grainflow.many.workflows.animation`);
-    one line and exit 2 for a format this machine cannot write."""
+def write_animation(ds: Any, path: Path, title: str, playback: Any = None) -> Path:
+    """An animation of every saved frame of ``ds`` (:func:`grainflow.many.workflows.animation`)
+    at the rate and size of ``playback``; one line and exit 2 for a format this machine cannot
+    write."""
     from grainflow.many.workflows import animation
 
     try:
-        return animation(ds, path, title)
+        return animation(ds, path, title, playback)
     except ValueError as exc:
         fail(str(exc))
+
+
+def _check_fps(ctx: click.Context, param: click.Parameter, value: str | None) -> float | None:
+    from grainflow.playback import check_fps
+
+    if value is None:
+        return None
+    try:
+        rate = float(value)
+    except ValueError:
+        fail(f"--fps {value!r}: give a number of frames per second, e.g. --fps 12")
+    try:
+        return check_fps(rate, "--fps")
+    except ValueError as exc:
+        fail(str(exc))
+
+
+def _check_size(ctx: click.Context, param: click.Parameter, value: str | None
+                ) -> tuple[int, int] | None:
+    from grainflow.playback import parse_size
+
+    try:
+        return None if value is None else parse_size(value, "--size")
+    except ValueError as exc:
+        fail(str(exc))
+
+
+def animation_options(command: _F) -> _F:
+    """``--fps`` and ``--size`` for every command that writes animations (they take the place
+    of the scenario's ``[run]`` keys ``fps`` and ``size``)."""
+    command = click.option(
+        "--size", callback=_check_size, metavar="WxH",
+        help="Size of the animation in pixels, e.g. 960x600 (default: [run] size, or 800x600 "
+             "in 1-D and 1000x640 in 2-D).")(command)
+    return click.option(
+        "--fps", callback=_check_fps, metavar="RATE",
+        help="Frames per second of the animation, 0.1-50 (default: [run] fps, or chosen so "
+             "that every saved frame is shown and the animation lasts at least 3 s).")(command)
+
+
+def playback(fps: float | None, size: tuple[int, int] | None, run: Any = None,
+             scenario_text: str | None = None) -> Any:
+    """The :class:`grainflow.playback.Playback` of ``--fps`` and ``--size``, the unset ones taken
+    from a scenario's ``[run]`` section (``run``) or a result's scenario text."""
+    from grainflow.playback import Playback
+
+    chosen = Playback(fps, size)
+    if run is not None:
+        return chosen.with_defaults(run.fps, run.size)
+    if scenario_text:
+        return chosen.with_scenario_text(scenario_text)
+    return chosen
 
 
 def study_options(command: Any) -> Any:

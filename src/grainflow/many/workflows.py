@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from grainflow.playback import Playback
 from grainflow.scenarios import Scenario
 
 __all__ = ["animation", "example_figures", "growth_figure", "result_figures", "run_models"]
@@ -66,29 +67,26 @@ def result_figures(results: Sequence[Any], path: Path, title: str) -> list[Path]
     ]
 
 
-def animation(ds: Any, path: Path, title: str) -> Path:
-    """An animation of every saved frame of ``ds`` (2-D maps, or 1-D profiles); a
-    ``ValueError`` for a format this machine cannot write."""
-    from grainflow.viz.maps import animate_maps, is_2d
+def animation(ds: Any, path: Path, title: str, playback: Playback | None = None) -> Path:
+    """An animation of every saved frame of ``ds`` (2-D maps, or 1-D profiles) at the rate and
+    size of ``playback``; a ``ValueError`` for a format this machine cannot write."""
+    from grainflow.viz.animation import animate
 
-    if is_2d(ds):
-        return animate_maps(ds, path, title=title)
-    from grainflow.viz.profiles import animate
-
-    return animate(ds, path, title=title)
+    return animate(ds, path, title=title, playback=playback)
 
 
-def example_figures(ds: Any, out: Path, name: str, model: str, title: str) -> Iterator[Path]:
+def example_figures(ds: Any, out: Path, name: str, model: str, title: str,
+                    playback: Playback | None = None) -> Iterator[Path]:
     """What ``grainflow example`` writes per model, each file as it is written: the paper's
     layout (1-D results) and an animation of the whole run in every format this machine
-    writes."""
+    writes (at the rate and size of ``playback``)."""
     from grainflow.viz.maps import is_2d
     from grainflow.viz.profiles import animation_formats, plot_paper_figure
 
     if not is_2d(ds):
         yield plot_paper_figure(ds, out / f"{name}-{model}-paper.png", title=title)
     for fmt in animation_formats():
-        yield animation(ds, out / f"{name}-{model}.{fmt}", title)
+        yield animation(ds, out / f"{name}-{model}.{fmt}", title, playback)
 
 
 def growth_figure(results: Sequence[Any], path: Path, title: str) -> Path | None:

@@ -111,6 +111,8 @@ class RunSection:
     max_steps: int | None
     cfl: float
     checkpoint_every: float
+    fps: float | None = None
+    size: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -159,6 +161,9 @@ class RunSpec:
     max_steps: int | None = None
     cfl: float = 0.9
     checkpoint_every: float = 60.0
+    #: animations: frames per second and ``(width, height)`` in pixels (``None``: the default)
+    fps: float | None = None
+    size: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -391,6 +396,8 @@ class Scenario:
             max_steps=r.max_steps,
             cfl=r.cfl,
             checkpoint_every=r.checkpoint_every,
+            fps=r.fps,
+            size=r.size,
         )
 
     @cached_property

@@ -13,6 +13,7 @@ from typing import Any
 
 from grainflow.errors import ScenarioError, did_you_mean
 from grainflow.models import MODELS
+from grainflow.playback import check_fps, check_size
 
 __all__ = ["MAX_FRAMES", "SCHEMA", "TOP_LEVEL", "Key", "suggest", "validate"]
 
@@ -26,7 +27,8 @@ def suggest(name: str, options: list[str]) -> str:
 class Key:
     """One key of the schema: its type, default and meaning."""
 
-    kind: str  # see _check_value: number, positive, int, str, field, extent, counts, mask, times
+    kind: str  # see _check_value: number, positive, int, str, field, extent, counts, mask,
+    # times, fps, size
     default: Any
     doc: str
     required: bool = False
@@ -75,6 +77,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "checkpoint_every": Key(
             "positive", 60.0, "wall-clock seconds between checkpoints (runs written to .zarr)"
         ),
+        "fps": Key("fps", None, "animations: frames per second, 0.1-50 (default: from the "
+                   "number of saved frames, so that the animation lasts at least 3 s)"),
+        "size": Key("size", None, "animations: [width, height] in pixels, each 160-4096 "
+                    "(default: 800x600 in 1-D, 1000x640 in 2-D)"),
     },
 }
 TOP_LEVEL = {"title": "a one-line title", "description": "what the scenario shows"}
@@ -142,6 +148,11 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
             if not math.isfinite(t):
                 raise ScenarioError(f"{where} must hold finite numbers, got {t} at position {k}")
         return times
+    if key.kind in ("fps", "size"):
+        try:
+            return check_fps(value, where) if key.kind == "fps" else list(check_size(value, where))
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     raise AssertionError(key.kind)
 
 

@@ -1,5 +1,5 @@
 """What every figure shares: the Agg backend, atomic saving, the choice of frames, headings,
-and the animation formats and writers.
+and the animation formats (the writers are in :mod:`grainflow.viz.animation`).
 
 Figures are written with the non-interactive Agg backend, atomically (a half-written image or
 animation is never left behind).
@@ -16,7 +16,6 @@ from grainflow.io import atomic_file
 
 __all__ = [
     "agg", "animation_formats", "animation_suffix", "heading", "pick_frames", "save_figure",
-    "write_frames",
 ]
 
 
@@ -86,40 +85,3 @@ def animation_suffix(path: Path) -> str:
     if suffix == ".mp4" and "mp4" not in animation_formats():
         raise ValueError(f"{path}: writing .mp4 needs ffmpeg, which is not installed")
     return suffix
-
-
-def write_frames(fig: Any, update: Any, n_frames: int, tmp: Path, blit: bool, fps: int,
-                 dpi: int, suffix: str = ".mp4") -> None:
-    """Draw every frame of an animation into ``tmp``: the one writer of every animation.
-
-    ``update(i)`` draws frame ``i`` and returns the artists it changed. With ``blit`` (a GIF
-    whose frames differ only in those artists) the frames are blitted and written through
-    Pillow with one palette; otherwise each frame is drawn in full and written by matplotlib's
-    Pillow writer (``suffix`` ``.gif``) or ffmpeg (``.mp4``).
-    """
-    from PIL import Image
-
-    if blit:
-        canvas = fig.canvas
-        canvas.draw()
-        background = canvas.copy_from_bbox(fig.bbox)
-        images: list[Any] = []
-        for i in range(n_frames):
-            canvas.restore_region(background)
-            for artist in update(i):
-                artist.axes.draw_artist(artist)
-            rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB")
-            # one palette for the whole run (the colours do not change between frames)
-            images.append(rgb.quantize(colors=64) if not images else
-                          rgb.quantize(palette=images[0], dither=Image.Dither.NONE))
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=max(20, round(1000 / fps)), loop=0)
-    else:
-        import matplotlib.animation as manimation
-
-        writer: Any = (manimation.PillowWriter(fps=fps) if suffix == ".gif"
-                       else manimation.FFMpegWriter(fps=fps))
-        with writer.saving(fig, tmp, dpi):
-            for i in range(n_frames):
-                update(i)
-                writer.grab_frame()

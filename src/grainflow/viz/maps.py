@@ -4,7 +4,8 @@
   as a height map, one column per chosen time, with a common colour scale per row.
 * :func:`plot_sections` -- ``u`` along the x-axis and along the diagonal through a point, the
   measure of how far the four-direction pile is from round (docs/2d.md).
-* :func:`animate_maps` -- every saved frame as a GIF (Pillow) or MP4 (ffmpeg).
+* :func:`animate_maps` -- every saved frame as a GIF (Pillow) or MP4 (ffmpeg), drawn by
+  :mod:`grainflow.viz.animation`.
 
 Written with the non-interactive Agg backend, atomically, through
 :func:`grainflow.viz.common.save_figure`; axis labels come from :mod:`grainflow.fields`.
@@ -19,14 +20,11 @@ from typing import Any
 import numpy as np
 
 from grainflow.fields import label
-from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
-    animation_suffix,
     heading,
     pick_frames,
     save_figure,
-    write_frames,
 )
 
 __all__ = ["animate_maps", "is_2d", "plot_maps", "plot_sections", "section_heights"]
@@ -180,56 +178,11 @@ def plot_sections(ds: Any, path: str | Path, centre: tuple[float, float] | None 
     return save_figure(fig, path)
 
 
-def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: int = 80
-                 ) -> Path:
-    """Animate every saved frame of a 2-D run: shaded ``u`` and the map of ``v`` side by side.
+def animate_maps(ds: Any, path: str | Path, title: str = "", fps: float | None = None,
+                 size: tuple[int, int] | None = None) -> Path:
+    """Animate every saved frame of a 2-D run (:func:`grainflow.viz.animation.animate_maps` at
+    ``fps`` frames a second and ``size`` pixels; default at least 3 s long)."""
+    from grainflow.playback import Playback
+    from grainflow.viz.animation import animate_maps as animate
 
-    Parameters
-    ----------
-    ds
-        A 2-D result of :func:`grainflow.simulate`.
-    path
-        ``.gif`` (matplotlib's Pillow writer) or ``.mp4`` (needs ffmpeg).
-    title
-        Title above the animation; the model and its parameters are appended.
-    fps, dpi
-        Frames per second and resolution.
-
-    Raises
-    ------
-    ValueError
-        For another suffix, or ``.mp4`` without ffmpeg.
-    """
-    path = Path(path)
-    suffix = animation_suffix(path)
-    plt = agg()
-    t = ds["time"].values
-    us, vs = ds["u"].values, ds["v"].values
-    umax = float(us.max()) if us.size and us.max() > 0 else 1.0
-    vtop = float(vs.max()) if vs.size and vs.max() > 0 else 1.0
-    extent = _extent(ds)
-    dx = float(ds["x"].values[1] - ds["x"].values[0])
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.0, 4.4), sharey=True)
-    img_u = ax.imshow(_relief(us[0], umax, dx), origin="lower", extent=extent)
-    img_v = ax2.imshow(vs[0], origin="lower", extent=extent, cmap="Reds", vmin=0.0, vmax=vtop,
-                       interpolation="nearest")
-    fig.colorbar(img_v, ax=ax2, label=label("v"), shrink=0.8)
-    for a in (ax, ax2):
-        a.set_xlabel(label("x"))
-    ax.set_ylabel(label("y"))
-    suptitle = fig.suptitle("", fontsize=10)
-    head = heading(ds, title, width=None)
-    def update(i: int) -> list[Any]:
-        img_u.set_data(_relief(us[i], umax, dx))
-        img_v.set_data(vs[i])
-        ax.set_title(f"standing layer u (max {float(us[i].max()):.3g})", fontsize=9)
-        ax2.set_title(f"rolling layer v (max {float(vs[i].max()):.3g})", fontsize=9)
-        suptitle.set_text(f"{head}\nt = {float(t[i]):.3g}")
-        return [img_u, img_v]
-
-    try:
-        with atomic_file(path, path.suffix) as tmp:
-            write_frames(fig, update, int(t.size), tmp, False, fps, dpi, suffix)
-    finally:
-        plt.close(fig)
-    return path
+    return animate(ds, path, title, Playback(fps, size))

@@ -8,7 +8,8 @@ behind).
 * :func:`plot_paper_figure` -- the layout of Figs. 9-14 of the paper: two panels a row, one
   panel per saved time (t = 0, 0.5, 1, 2, 3, 4 by default), the standing layer filled and the
   rolling layer drawn on top of it.
-* :func:`animate` -- every saved frame of a run, as a GIF (Pillow) or an MP4 (ffmpeg).
+* :func:`animate` -- every saved frame of a run, as a GIF (Pillow) or an MP4 (ffmpeg), drawn
+  by :mod:`grainflow.viz.animation`.
 
 The helpers every figure shares are in :mod:`grainflow.viz.common`.
 """
@@ -22,15 +23,12 @@ from typing import Any
 import numpy as np
 
 from grainflow.fields import label
-from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
     animation_formats,
-    animation_suffix,
     heading,
     pick_frames,
     save_figure,
-    write_frames,
 )
 
 __all__ = [
@@ -244,90 +242,11 @@ def plot_growth(results: Sequence[Any], path: str | Path, times: Sequence[float]
     return save_figure(fig, path)
 
 
-def animate(ds: Any, path: str | Path, title: str = "", fps: int = 10,
-            dpi: int = 80) -> Path:
-    """Animate every saved frame of a 1-D run: the layers (as in the paper figure) over time.
+def animate(ds: Any, path: str | Path, title: str = "", fps: float | None = None,
+            size: tuple[int, int] | None = None) -> Path:
+    """Animate every saved frame of a 1-D run (:func:`grainflow.viz.animation.animate_profiles`
+    at ``fps`` frames a second and ``size`` pixels; default at least 3 s long)."""
+    from grainflow.playback import Playback
+    from grainflow.viz.animation import animate_profiles
 
-    Parameters
-    ----------
-    ds
-        A 1-D result of :func:`grainflow.simulate`.
-    path
-        ``.gif`` (written with Pillow, matplotlib's own image library) or ``.mp4`` (written with
-        matplotlib's ffmpeg writer; needs ffmpeg, see :func:`animation_formats`).
-    title
-        Title above the animation; the model and its parameters are appended.
-    fps, dpi
-        Frames per second and resolution.
-
-    Raises
-    ------
-    ValueError
-        For another suffix, or ``.mp4`` without ffmpeg.
-
-    Notes
-    -----
-    Each frame shows the standing layer filled and the rolling layer on top of it (as in
-    :func:`plot_paper_figure`), and below it the total mass over the run with a marker at the
-    frame's time. GIF frames are drawn by blitting (only the changing artists are redrawn), so
-    a few hundred frames take seconds.
-    """
-    path = Path(path)
-    blit = animation_suffix(path) == ".gif"
-    plt = agg()
-    fig, update = _animation_figure(ds, title, dpi, blit)
-    n_frames = int(ds.sizes["time"])
-    try:
-        with atomic_file(path, path.suffix) as tmp:
-            write_frames(fig, update, n_frames, tmp, blit, fps, dpi, path.suffix.lower())
-    finally:
-        plt.close(fig)
-    return path
-
-
-def _animation_figure(ds: Any, title: str, dpi: int, blit: bool) -> tuple[Any, Any]:
-    """The figure of :func:`animate` and a function that draws frame ``i`` into it."""
-    from matplotlib.patches import Patch
-
-    plt = agg()
-    x = ds["x"].values
-    times = ds["time"].values
-    us, vs = ds["u"].values, ds["v"].values
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(6.4, 4.6), dpi=dpi,
-                                  gridspec_kw={"height_ratios": [3, 1]})
-    ax.set_ylim(*_layer_limits(ds))
-    ax.set_xlim(float(x[0]), float(x[-1]))
-    ax.set_xlabel(label("x"))
-    ax.set_ylabel("height [L]")
-    ax.set_title(heading(ds, title, width=70), fontsize=9)
-    ax.legend(handles=[Patch(color=_U_COLOR, label="standing layer u"),
-                       Patch(color=_V_COLOR, label="rolling layer v (on top of u)")],
-              fontsize=7, loc="upper right", framealpha=0.9)
-    ax2.plot(times, ds["mass"].values, color="0.3", lw=1.0)
-    ax2.ticklabel_format(axis="y", useOffset=False)
-    ax2.set_xlabel(label("time"))
-    ax2.set_ylabel(label("mass"), fontsize=8)
-    fig.tight_layout()
-    (u_line,) = ax.plot(x, us[0], color=_U_EDGE, lw=0.8, animated=blit)
-    (h_line,) = ax.plot(x, us[0] + vs[0], color=_V_COLOR, lw=0.9, animated=blit)
-    clock = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=8, va="top",
-                    animated=blit)
-    marker = ax2.axvline(float(times[0]), color=_V_COLOR, lw=1.0, animated=blit)
-    fills: list[Any] = []
-
-    def update(i: int) -> list[Any]:
-        u, v = us[i], vs[i]
-        for artist in fills:
-            artist.remove()
-        fills[:] = [
-            ax.fill_between(x, 0.0, u, color=_U_COLOR, lw=0, animated=blit),
-            ax.fill_between(x, u, u + v, where=v > 0, color=_V_COLOR, lw=0, interpolate=True,
-                            animated=blit),
-        ]
-        u_line.set_ydata(u)
-        h_line.set_ydata(u + v)
-        clock.set_text(f"t = {float(times[i]):.3g}   max v = {float(v.max()):.3g}")
-        marker.set_xdata([float(times[i])] * 2)
-        return [*fills, u_line, h_line, clock, marker]
-
-    return fig, update
+    return animate_profiles(ds, path, title, Playback(fps, size))
