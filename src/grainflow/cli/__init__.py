@@ -33,6 +33,7 @@ from grainflow.cli.common import (
     parse_set,
     playback,
     print_summary,
+    read_result,
     refuse_existing,
     run_and_write,
     runner,
@@ -201,30 +202,41 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path,
 def plot(result: Path, out: Path | None, animate: Path | None, fps: float | None,
          size: tuple[int, int] | None) -> None:
     """Plot a result file written by 'grainflow run'."""
-    from grainflow.errors import ScenarioError, one_line
-    from grainflow.io import open_result
-    from grainflow.readers import check_result
-
     if not result.exists():
         fail(f"{result}: no such file or folder")
     check_output(out or result.with_suffix(".png"), "--out", FIGURE_SUFFIXES, "figures")
     check_animation_path(animate)
-    try:
-        check_result(result)
-        ds = open_result(result)
-    except ScenarioError as exc:
-        fail(str(exc))
-    except Exception as exc:  # the netCDF, HDF5 and zarr libraries raise many kinds
-        fail(f"{result}: cannot read result ({one_line(exc)})")
-    if "u" not in ds.variables:
-        kind = " (a sweep index: plot the files of its 'result' variable)" if "status" in ds else ""
-        fail(f"{result}: not the result of a run{kind}")
+    ds = read_result(result)
     out = out or result.with_suffix(".png")
     for written in write_figure([ds], out, title=result.stem):
         click.echo(f"wrote {written}")
     if animate is not None:
         chosen = playback(fps, size, scenario_text=str(ds.attrs.get("scenario", "")))
         click.echo(f"wrote {write_animation(ds, animate, result.stem, chosen)}")
+
+
+@main.command()
+@click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path),
+                metavar="RESULT...")
+@click.option("--out", "-o", type=click.Path(path_type=Path), default=Path("report.html"),
+              show_default=True, help="The page to write (.html).")
+@click.option("--title", help="Title of the page (default: the scenario's title).")
+@one_line_os_errors
+def report(results: tuple[Path, ...], out: Path, title: str | None) -> None:
+    """Write one self-contained HTML page about RESULT (or comparing several): the summary,
+    the mass ledger, the figures, the scenario and an interactive view (a time slider, hover
+    read-outs of u, v, u+v). It opens in a browser with no server and no network."""
+    from grainflow.report import missing_plotly, write_report
+
+    missing = missing_plotly()
+    if missing is not None:
+        fail(missing)
+    check_output(out, "--out", (".html", ".htm"), "reports")
+    datasets = [read_result(path) for path in results]
+    names = [path.stem for path in results]
+    if len(set(names)) < len(names):
+        names = [str(path) for path in results]
+    click.echo(f"wrote {write_report(datasets, out, names=names, title=title)}")
 
 
 @main.command()

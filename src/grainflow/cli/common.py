@@ -247,6 +247,28 @@ def print_summary(ds: Any, out: Path | None) -> None:
         click.echo(f"  wrote {out}")
 
 
+def read_result(path: Path) -> Any:
+    """The result of a run in ``path`` (a .nc file or a .zarr store); one line and exit 2 for a
+    file that is missing, unreadable or not a run's result."""
+    from grainflow.errors import ScenarioError, one_line
+    from grainflow.io import open_result
+    from grainflow.readers import check_result
+
+    if not path.exists():
+        fail(f"{path}: no such file or folder")
+    try:
+        check_result(path)
+        ds = open_result(path)
+    except ScenarioError as exc:
+        fail(str(exc))
+    except Exception as exc:  # the netCDF, HDF5 and zarr libraries raise many kinds
+        fail(f"{path}: cannot read result ({one_line(exc)})")
+    if "u" not in ds.variables:
+        kind = " (a sweep index: plot the files of its 'result' variable)" if "status" in ds else ""
+        fail(f"{path}: not the result of a run{kind}")
+    return ds
+
+
 def check_animation_path(path: Path | None) -> None:
     """Refuse an animation file name we cannot write, before anything runs."""
     check_output(path, "--animate", ANIMATION_SUFFIXES, "animations")
