@@ -143,6 +143,8 @@ def test_compare_scenarios_names_the_changed_keys() -> None:
     assert checkpoint.compare_scenarios(a, a) == []
     b = _poured(checkpoint_every=5.0).to_toml()  # type: ignore[attr-defined]
     assert checkpoint.compare_scenarios(a, b) == []  # does not change the result
+    b = _poured(fps=12, size=[400, 300]).to_toml()  # type: ignore[attr-defined]
+    assert checkpoint.compare_scenarios(a, b) == []  # the animations' rate and size neither
     c = make_scenario(model={"name": "discrete-conservative", "beta": 2.0},
                       source={"f": "0.5*(x > 0.4)*(x < 0.6)"},
                       run={"t_end": 0.5, "save_every": 0.1, "dt": 1e-3}).to_toml()

@@ -37,7 +37,8 @@ __all__ = ["FORMAT", "START_AGAIN", "Checkpoint", "compare_scenarios", "read", "
 FORMAT = 1
 
 #: Scenario keys that may change between a run and its resume (they do not change the result).
-RESUMABLE_CHANGES = frozenset({"run.checkpoint_every", "title", "description"})
+RESUMABLE_CHANGES = frozenset({"run.checkpoint_every", "run.fps", "run.size", "title",
+                               "description"})
 
 _STATE_FIELDS = tuple(f.name for f in dataclasses.fields(RunState))
 

@@ -169,8 +169,8 @@ def simulate(
         ``out`` is locked (``NAME.lock`` beside it): a second run writing it is refused.
     resume
         With a ``.zarr`` ``out``: continue from the store's checkpoint. The checkpoint must be
-        of the same scenario (only ``run.checkpoint_every``, ``title`` and ``description`` may
-        differ). Without a checkpoint the run starts from the beginning, unless the store
+        of the same scenario (only ``run.checkpoint_every``, the animations' ``run.fps`` and
+        ``run.size``, ``title`` and ``description`` may differ). Without a checkpoint the run starts from the beginning, unless the store
         holds a finished run, which is then returned as it is (a store that holds an
         unfinished run and no checkpoint is replaced only with ``overwrite``).
     checkpoint_every
