@@ -165,7 +165,8 @@ def _map_traces(ds: Any, i: int, every: int, row: int) -> list[Any]:
     x, y = ds["x"].values, ds["y"].values
     u, v = ds["u"].values[i], ds["v"].values[i]
     sub = (slice(None, None, every), slice(None, None, every))
-    cells = np.round(np.stack([v[sub], (u + v)[sub]], axis=2), 8).tolist()
+    # float32 typed arrays: 7 digits, more than the read-outs show, at half the size
+    cells = np.stack([v[sub], (u + v)[sub]], axis=2).astype(np.float32)
     return [
         go.Heatmap(x=x[::every], y=y[::every], z=u[sub].astype(np.float32), customdata=cells,
                    colorscale="Viridis", colorbar={"title": {"text": "u [L]"}, "x": 0.47,

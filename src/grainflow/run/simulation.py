@@ -170,9 +170,10 @@ def simulate(
     resume
         With a ``.zarr`` ``out``: continue from the store's checkpoint. The checkpoint must be
         of the same scenario (only ``run.checkpoint_every``, the animations' ``run.fps`` and
-        ``run.size``, ``title`` and ``description`` may differ). Without a checkpoint the run starts from the beginning, unless the store
-        holds a finished run, which is then returned as it is (a store that holds an
-        unfinished run and no checkpoint is replaced only with ``overwrite``).
+        ``run.size``, ``title`` and ``description`` may differ). Without a checkpoint the run
+        starts from the beginning, unless the store holds a finished run, which is then
+        returned as it is (a store that holds an unfinished run and no checkpoint is replaced
+        only with ``overwrite``).
     checkpoint_every
         Wall-clock seconds between checkpoints (default: the scenario's
         ``[run] checkpoint_every``, 60).

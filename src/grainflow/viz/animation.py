@@ -335,7 +335,10 @@ def write_mp4(frames: Iterator[np.ndarray], path: Path, fps: float) -> None:
                      "-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "18",
                      "-f", "mp4", str(path)],
                     stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-            process.stdin.write(frame.tobytes())
+            try:
+                process.stdin.write(frame.tobytes())
+            except BrokenPipeError:  # ffmpeg stopped: its own message follows
+                break
     finally:
         if process is not None:
             _, err = process.communicate()
