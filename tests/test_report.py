@@ -96,11 +96,11 @@ def _plot_ready(tab: Any, kind: str) -> None:
                  f"document.querySelectorAll('{kind}').length > 0")
 
 
-def _slide_to_end(tab: Any) -> None:
+def _slide_to_start(tab: Any) -> None:
     tab.evaluate("document.getElementById('explore').scrollIntoView()")
     rail = json.loads(tab.evaluate(
         "JSON.stringify(document.querySelector('.slider-rail-rect').getBoundingClientRect())"))
-    tab.click(rail["x"] + rail["width"] - 2, rail["y"] + rail["height"] / 2)
+    tab.click(rail["x"] + 2, rail["y"] + rail["height"] / 2)
 
 
 _LINE = ("Array.from(document.querySelectorAll('.scatterlayer .trace path.js-line'))"
@@ -116,12 +116,13 @@ def test_the_profiles_render_and_the_slider_moves_them(pages: dict[str, Path],
         tab = browser.open(pages["1d"].as_uri())
         _plot_ready(tab, ".scatterlayer .trace path.js-line")
         before = tab.evaluate(_LINE)
-        assert tab.evaluate(_ACTIVE) == 0 and tab.evaluate(_VALUE) == "t = 0"
-        assert len(before) > 200  # curves drawn, not empty paths
-        _slide_to_end(tab)
-        tab.wait_for(f"{_ACTIVE} === 8")
+        assert tab.evaluate(_ACTIVE) == 8 and tab.evaluate(_VALUE) == "t = 1"  # the end
+        drawn = before.split("|")  # u, u+v and v: curves, not empty paths
+        assert len(drawn) == 3 and all(d.startswith("M") and d.count("L") >= 3 for d in drawn)
+        _slide_to_start(tab)
+        tab.wait_for(f"{_ACTIVE} === 0")
         tab.wait_for(f"{_LINE} !== {json.dumps(before)}")
-        assert tab.evaluate(_VALUE) == "t = 1"
+        assert tab.evaluate(_VALUE) == "t = 0"
         tab.screenshot(tmp_path / "page.png")
 
 
@@ -133,9 +134,9 @@ def test_the_map_renders_the_slider_moves_it_and_the_hover_reads_the_layers(
         tab = browser.open(pages["2d"].as_uri())
         _plot_ready(tab, ".heatmaplayer image")
         before = tab.evaluate(image)
-        assert before.startswith("data:image/png")
-        _slide_to_end(tab)
-        tab.wait_for(f"{_ACTIVE} === 6")
+        assert before.startswith("data:image/png") and tab.evaluate(_ACTIVE) == 6
+        _slide_to_start(tab)
+        tab.wait_for(f"{_ACTIVE} === 0")
         tab.wait_for(f"{image} !== {json.dumps(before)}")
         box = json.loads(tab.evaluate(
             "JSON.stringify(document.querySelector('.heatmaplayer image')"

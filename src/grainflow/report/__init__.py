@@ -63,9 +63,10 @@ def _views(results: Sequence[Any], names: Sequence[str]) -> str:
     flat = [k for k, ds in enumerate(results) if not is_2d(ds)]
     if flat:
         view = profile_view([results[k] for k in flat], [names[k] for k in flat])
-        parts.append("<p class=\"note\">Move the slider (or press ▶) to step through the "
-                     "saved frames; hover a curve to read u, v and u+v. The lower panel "
-                     "draws v at its own scale.</p>")
+        parts.append("<p class=\"note\">The view opens on the last saved frame: move the "
+                     "slider (or press ▶ from its start) to step through the saved frames; "
+                     "hover a curve to read u, v and u+v. The lower panel draws v at its own "
+                     "scale.</p>")
         if view.note:
             parts.append(f"<p class=\"note\">Shown: {escape(view.note)}.</p>")
         parts.append(f"<div class=\"view\">{figure_div(view, 'view-profiles')}</div>")
@@ -73,8 +74,9 @@ def _views(results: Sequence[Any], names: Sequence[str]) -> str:
         if not is_2d(ds):
             continue
         view = map_view(ds)
-        parts.append(f"<h3>{escape(names[k])}</h3><p class=\"note\">Move the slider to step "
-                     "through the saved frames; hover the map to read u, v and u+v. The right "
+        parts.append(f"<h3>{escape(names[k])}</h3><p class=\"note\">The view opens on the last "
+                     "saved frame: move the slider to step through the saved frames; hover the "
+                     "map to read u, v and u+v. The right "
                      "panel is the section along the dashed line (the row through the top of "
                      "the pile at the end).</p>")
         if view.note:

@@ -74,11 +74,12 @@ def _nearest(ds: Any, t: float) -> int:
 
 
 def _slider(names: list[str], label: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """plotly's slider over the frames ``names`` and its play/pause buttons."""
+    """plotly's slider over the frames ``names`` (at the last one: the page opens on the end of
+    the run) and its play/pause buttons."""
     now = {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
            "transition": {"duration": 0}}
     steps = [{"method": "animate", "label": n, "args": [[n], now]} for n in names]
-    slider = {"active": 0, "steps": steps, "x": 0.08, "len": 0.92, "y": -0.06,
+    slider = {"active": len(names) - 1, "steps": steps, "x": 0.08, "len": 0.92, "y": -0.06,
               "currentvalue": {"prefix": label, "font": {"size": 13}}, "pad": {"t": 30}}
     play = {"frame": {"duration": 250, "redraw": True}, "fromcurrent": True,
             "transition": {"duration": 0}, "mode": "immediate"}
@@ -135,7 +136,7 @@ def profile_view(results: Sequence[Any], names: Sequence[str]) -> View:
               for n, t in zip(labels, times, strict=True)]
     top = max(float(np.max(ds["u"].values + ds["v"].values)) for ds in results) or 1.0
     vtop = max(float(np.max(ds["v"].values)) for ds in results) or 1.0
-    fig = go.Figure(data=frames[0].data, frames=frames)
+    fig = go.Figure(data=frames[-1].data, frames=frames)
     sliders, buttons = _slider(labels, "t = ")
     fig.update_layout(
         height=620, margin={"l": 70, "r": 20, "t": 30, "b": 110}, hovermode="closest",
@@ -200,7 +201,7 @@ def map_view(ds: Any) -> View:
     us, vs = ds["u"].values, ds["v"].values
     umax = float(us.max()) or 1.0
     htop = float((us + vs).max()) or 1.0
-    fig = go.Figure(data=frames[0].data, frames=frames)
+    fig = go.Figure(data=frames[-1].data, frames=frames)
     for frame in frames:
         frame.data[0].update(zmin=0.0, zmax=umax)
     fig.data[0].update(zmin=0.0, zmax=umax)
