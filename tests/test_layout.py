@@ -17,13 +17,14 @@ LAYERS: dict[str, set[str]] = {
     "models": {"kernels", "errors", "grids"},
     "reference": {"kernels", "models", "grids"},
     "scenarios": {"kernels", "models", "errors", "grids", "limits", "readers", "rasters",
-                  "units"},
+                  "units", "playback"},
     "run": {"kernels", "models", "scenarios", "errors", "grids", "limits", "io", "fields",
             "diagnostics", "locks", "readers", "cf", "units", "examples"},
-    "viz": {"fields", "io", "errors"},
+    "viz": {"fields", "io", "errors", "playback"},
     "exporters": {"fields", "units", "io", "errors"},
+    "report": {"viz", "fields", "io", "errors", "diagnostics", "playback"},
     "many": {"models", "scenarios", "run", "viz", "errors", "grids", "io", "fields",
-             "diagnostics", "locks", "limits", "threads", "examples", "readers"},
+             "diagnostics", "locks", "limits", "threads", "examples", "readers", "playback"},
 }
 
 

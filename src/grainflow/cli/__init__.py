@@ -19,6 +19,7 @@ from grainflow import __version__
 from grainflow.cli.common import (
     FIGURE_SUFFIXES,
     RESULT_SUFFIXES,
+    animation_options,
     at_least_one,
     check_animation_path,
     check_folder,
@@ -31,7 +32,9 @@ from grainflow.cli.common import (
     one_line_os_errors,
     overwrite_option,
     parse_set,
+    playback,
     print_summary,
+    read_result,
     refuse_existing,
     run_and_write,
     runner,
@@ -75,14 +78,15 @@ def main(ctx: click.Context) -> None:
 @click.option("--plot", type=click.Path(path_type=Path), help="Also write a figure (.png).")
 @click.option("--animate", type=click.Path(path_type=Path),
               help="Also write an animation of every saved frame (.gif, or .mp4 with ffmpeg).")
+@animation_options
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
 @compress_option
 @threads_option
 @one_line_os_errors
 def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: tuple[str, ...],
-        plot: Path | None, animate: Path | None, quiet: bool, overwrite: bool,
-        no_compress: bool) -> None:
+        plot: Path | None, animate: Path | None, fps: float | None,
+        size: tuple[int, int] | None, quiet: bool, overwrite: bool, no_compress: bool) -> None:
     """Run SCENARIO (a .toml file or an example's name) and print a summary.
 
     With --out DIR.zarr, every saved frame is appended as it is made (readable while the run
@@ -107,7 +111,7 @@ def run(scenario: str, model: str | None, out: Path | None, resume: bool, sets: 
     if plot is not None:
         write_figure([ds], plot, title=sc.name)
     if animate is not None:
-        write_animation(ds, animate, title=sc.name)
+        write_animation(ds, animate, sc.name, playback(fps, size, run=sc.run))
     print_summary(ds, out)
     for path in (plot, animate):
         if path is not None:
@@ -145,12 +149,14 @@ def models() -> None:
 @click.option("--model", "-m", "models_", help="Model(s) to run, comma-separated.")
 @click.option("--out", "-o", type=click.Path(path_type=Path), default=Path("."),
               show_default=True, help="Output folder.")
+@animation_options
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @overwrite_option
 @compress_option
 @threads_option
 @one_line_os_errors
-def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet: bool,
+def example(name: str | None, list_: bool, models_: str | None, out: Path,
+            fps: float | None, size: tuple[int, int] | None, quiet: bool,
             overwrite: bool, no_compress: bool) -> None:
     """Run the shipped example NAME with its own defaults (or --list them)."""
     from grainflow.examples import list_examples
@@ -174,10 +180,11 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
     from grainflow.many import workflows
 
     title = sc.title
+    rate_size = playback(fps, size, run=sc.run)
 
     def wrote(m: str, ds: Any, path: Path | None) -> None:
         print_summary(ds, path)
-        for written in guarded(workflows.example_figures, ds, out, name, m, title):
+        for written in guarded(workflows.example_figures, ds, out, name, m, title, rate_size):
             click.echo(f"  wrote {written}")
 
     results = workflows.run_models(scenarios, {m: out / f"{name}-{m}.nc" for m in names},
@@ -195,32 +202,46 @@ def example(name: str | None, list_: bool, models_: str | None, out: Path, quiet
               help="Figure file (.png, .pdf, .svg or .jpg; default: RESULT with .png).")
 @click.option("--animate", type=click.Path(path_type=Path),
               help="Also write an animation of every saved frame (.gif, or .mp4 with ffmpeg).")
+@animation_options
 @one_line_os_errors
-def plot(result: Path, out: Path | None, animate: Path | None) -> None:
+def plot(result: Path, out: Path | None, animate: Path | None, fps: float | None,
+         size: tuple[int, int] | None) -> None:
     """Plot a result file written by 'grainflow run'."""
-    from grainflow.errors import ScenarioError, one_line
-    from grainflow.io import open_result
-    from grainflow.readers import check_result
-
     if not result.exists():
         fail(f"{result}: no such file or folder")
     check_output(out or result.with_suffix(".png"), "--out", FIGURE_SUFFIXES, "figures")
     check_animation_path(animate)
-    try:
-        check_result(result)
-        ds = open_result(result)
-    except ScenarioError as exc:
-        fail(str(exc))
-    except Exception as exc:  # the netCDF, HDF5 and zarr libraries raise many kinds
-        fail(f"{result}: cannot read result ({one_line(exc)})")
-    if "u" not in ds.variables:
-        kind = " (a sweep index: plot the files of its 'result' variable)" if "status" in ds else ""
-        fail(f"{result}: not the result of a run{kind}")
+    ds = read_result(result)
     out = out or result.with_suffix(".png")
     for written in write_figure([ds], out, title=result.stem):
         click.echo(f"wrote {written}")
     if animate is not None:
-        click.echo(f"wrote {write_animation(ds, animate, title=result.stem)}")
+        chosen = playback(fps, size, scenario_text=str(ds.attrs.get("scenario", "")))
+        click.echo(f"wrote {write_animation(ds, animate, result.stem, chosen)}")
+
+
+@main.command()
+@click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path),
+                metavar="RESULT...")
+@click.option("--out", "-o", type=click.Path(path_type=Path), default=Path("report.html"),
+              show_default=True, help="The page to write (.html).")
+@click.option("--title", help="Title of the page (default: the scenario's title).")
+@one_line_os_errors
+def report(results: tuple[Path, ...], out: Path, title: str | None) -> None:
+    """Write one self-contained HTML page about RESULT (or comparing several): the summary,
+    the mass ledger, the figures, the scenario and an interactive view (a time slider, hover
+    read-outs of u, v, u+v). It opens in a browser with no server and no network."""
+    from grainflow.report import missing_plotly, write_report
+
+    missing = missing_plotly()
+    if missing is not None:
+        fail(missing)
+    check_output(out, "--out", (".html", ".htm"), "reports")
+    datasets = [read_result(path) for path in results]
+    names = [path.stem for path in results]
+    if len(set(names)) < len(names):
+        names = [str(path) for path in results]
+    click.echo(f"wrote {write_report(datasets, out, names=names, title=title)}")
 
 
 @main.command()

@@ -15,6 +15,7 @@ import numpy as np
 
 from grainflow.errors import ScenarioError, did_you_mean
 from grainflow.models import MODELS
+from grainflow.playback import check_fps, check_size
 from grainflow.units import LENGTH_UNITS, TIME_UNITS, canonical
 
 __all__ = ["ARRAY_TAG", "MAX_FRAMES", "SCHEMA", "TOP_LEVEL", "Key", "suggest", "validate"]
@@ -30,7 +31,7 @@ class Key:
     """One key of the schema: its type, default and meaning."""
 
     kind: str  # see _check_value: number, positive, int, str, field, extent, counts, mask,
-    # raster, times
+    # raster, times, fps, size
     default: Any
     doc: str
     required: bool = False
@@ -87,6 +88,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "checkpoint_every": Key(
             "positive", 60.0, "wall-clock seconds between checkpoints (runs written to .zarr)"
         ),
+        "fps": Key("fps", None, "animations: frames per second, 0.1-50 (default: from the "
+                   "number of saved frames, so that the animation lasts at least 3 s)"),
+        "size": Key("size", None, "animations: [width, height] in pixels, each 160-4096 "
+                    "(default: 800x600 in 1-D, 1000x640 in 2-D)"),
     },
     "units": {
         "length": Key("str", None, "unit of every length (and height) of the scenario: "
@@ -178,6 +183,11 @@ def _check_value(key: Key, value: Any, where: str) -> Any:
             if not math.isfinite(t):
                 raise ScenarioError(f"{where} must hold finite numbers, got {t} at position {k}")
         return times
+    if key.kind in ("fps", "size"):
+        try:
+            return check_fps(value, where) if key.kind == "fps" else list(check_size(value, where))
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     raise AssertionError(key.kind)
 
 

@@ -6,7 +6,8 @@
   the sections along x and the diagonal (the maps are drawn by :mod:`grainflow.viz.relief`).
 * :func:`plot_sections` -- ``u`` along the x-axis and along the diagonal through a point, the
   measure of how far the four-direction pile is from round (docs/2d.md).
-* :func:`animate_maps` -- every saved frame as a GIF (Pillow) or MP4 (ffmpeg).
+* :func:`animate_maps` -- every saved frame as a GIF (Pillow) or MP4 (ffmpeg), drawn by
+  :mod:`grainflow.viz.animation`.
 
 Written with the non-interactive Agg backend, atomically, through
 :func:`grainflow.viz.common.save_figure`, in the house style; axis labels come from
@@ -21,10 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.io import atomic_file
 from grainflow.viz.common import (
     agg,
-    animation_suffix,
     distinct_frames,
     first_busy,
     group_title,
@@ -33,7 +32,6 @@ from grainflow.viz.common import (
     pick_frames,
     save_figure,
     styled,
-    write_frames,
 )
 from grainflow.viz.labels import axis_label
 from grainflow.viz.relief import (
@@ -70,24 +68,6 @@ def _frames(times: np.ndarray, wanted: Sequence[float] | None, count: int) -> li
                 picks.append(i)
         return picks
     return pick_frames(times, count)
-
-
-def _extent(ds: Any) -> tuple[float, float, float, float]:
-    x, y = ds["x"].values, ds["y"].values
-    h = 0.5 * float(x[1] - x[0])
-    return (float(x[0]) - h, float(x[-1]) + h, float(y[0]) - h, float(y[-1]) + h)
-
-
-def _relief(u: np.ndarray, vmax: float, dx: float) -> np.ndarray:
-    """RGB of ``u`` coloured by height and shaded by a light from the north-west."""
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import LightSource, Normalize
-
-    light = LightSource(azdeg=315, altdeg=45)
-    # LightSource takes row 0 as the top (north); the maps are drawn with row 0 at the bottom
-    rgb: np.ndarray = light.shade(u[::-1], cmap=plt.get_cmap("copper"), norm=Normalize(0, vmax),
-                                  blend_mode="soft", vert_exag=1.0, dx=dx, dy=dx)[::-1]
-    return rgb
 
 
 @styled
@@ -333,58 +313,11 @@ def plot_sections(ds: Any, path: str | Path, centre: tuple[float, float] | None 
     return save_figure(fig, path)
 
 
-@styled
-def animate_maps(ds: Any, path: str | Path, title: str = "", fps: int = 8, dpi: int = 80
-                 ) -> Path:
-    """Animate every saved frame of a 2-D run: shaded ``u`` and the map of ``v`` side by side.
+def animate_maps(ds: Any, path: str | Path, title: str = "", fps: float | None = None,
+                 size: tuple[int, int] | None = None) -> Path:
+    """Animate every saved frame of a 2-D run (:func:`grainflow.viz.animation.animate_maps` at
+    ``fps`` frames a second and ``size`` pixels; default at least 3 s long)."""
+    from grainflow.playback import Playback
+    from grainflow.viz.animation import animate_maps as animate
 
-    Parameters
-    ----------
-    ds
-        A 2-D result of :func:`grainflow.simulate`.
-    path
-        ``.gif`` (matplotlib's Pillow writer) or ``.mp4`` (needs ffmpeg).
-    title
-        Title above the animation; the model and its parameters are appended.
-    fps, dpi
-        Frames per second and resolution.
-
-    Raises
-    ------
-    ValueError
-        For another suffix, or ``.mp4`` without ffmpeg.
-    """
-    path = Path(path)
-    suffix = animation_suffix(path)
-    plt = agg()
-    ds = local(ds)
-    t = ds["time"].values
-    us, vs = ds["u"].values, ds["v"].values
-    umax = float(us.max()) if us.size and us.max() > 0 else 1.0
-    vtop = float(vs.max()) if vs.size and vs.max() > 0 else 1.0
-    extent = _extent(ds)
-    dx = float(ds["x"].values[1] - ds["x"].values[0])
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.0, 4.4), sharey=True)
-    img_u = ax.imshow(_relief(us[0], umax, dx), origin="lower", extent=extent)
-    img_v = ax2.imshow(vs[0], origin="lower", extent=extent, cmap="Reds", vmin=0.0, vmax=vtop,
-                       interpolation="nearest")
-    fig.colorbar(img_v, ax=ax2, label=axis_label("v", ds), shrink=0.8)
-    for a in (ax, ax2):
-        a.set_xlabel(axis_label("x", ds))
-    ax.set_ylabel(axis_label("y", ds))
-    suptitle = fig.suptitle("", fontsize=10)
-    head = heading(ds, title, width=None)
-    def update(i: int) -> list[Any]:
-        img_u.set_data(_relief(us[i], umax, dx))
-        img_v.set_data(vs[i])
-        ax.set_title(f"standing layer u (max {float(us[i].max()):.3g})", fontsize=9)
-        ax2.set_title(f"rolling layer v (max {float(vs[i].max()):.3g})", fontsize=9)
-        suptitle.set_text(f"{head}\nt = {float(t[i]):.3g}")
-        return [img_u, img_v]
-
-    try:
-        with atomic_file(path, path.suffix) as tmp:
-            write_frames(fig, update, int(t.size), tmp, False, fps, dpi, suffix)
-    finally:
-        plt.close(fig)
-    return path
+    return animate(local(ds), path, title, Playback(fps, size))
