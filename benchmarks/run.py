@@ -701,6 +701,7 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
     variants: dict[str, Callable[[int], Any]] = {}
     meta: dict[str, dict[str, Any]] = {}
     c_loops(KernelCase(pile_2d(n, "discrete")), threads, cflags, variants, meta)
+    plain_loops(n, threads, variants, meta)
     out_dir = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
     taken: dict[str, int] = {}
     try:
@@ -715,8 +716,9 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
                         ds = simulate(sc, out=out_dir / "run.nc", overwrite=True)
                     taken[key] = int(ds.attrs["steps"])
                 variants[f"{label}@{t}"] = run
+                ref = f"plain {model}@{t}" if f"plain {model}@{t}" in variants else f"C@{t}"
                 meta[f"{label}@{t}"] = {"name": f"grainflow run {label}", "threads": t,
-                                        "ref": f"C@{t}", "model": model}
+                                        "ref": ref, "model": model}
         counts = dict.fromkeys(variants, steps)
         for model, source in WHOLE_RUNS_1D:  # 1-D, one thread: 1025 nodes
             sc8 = pile_1d(8, model, max_steps=3, source=source)
@@ -747,7 +749,8 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
         one_d = bool(m.get("grid"))
         if one_d:
             c_key = None
-        elif m.get("model") and not key.startswith(("discrete@", "discrete-conservative@")):
+        elif m.get("model") and not key.startswith(("discrete@", "discrete-conservative@",
+                                                    "hk@", "modified@")):
             note = "; ".join(x for x in ("against the 4-direction C loop (no C loop of this "
                                          "scheme)", note) if x)
         rows.append(row("whole", m["name"], m.get("grid", f"{n}^2"), threads=m["threads"],
@@ -755,6 +758,33 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
                         vs_c=rates[key] / rates[c_key] if c_key in rates else None,
                         cpu_share=share, note=note))
     return rows
+
+
+def plain_loops(n: int, threads: list[int], variants: dict[str, Callable[[int], Any]],
+                meta: dict[str, dict[str, Any]]) -> None:
+    """The 2-D ``hk`` and ``modified`` schemes as plain numba loops (``plain2d.py``) on the
+    pile, as variants ``plain MODEL@t``: the yardsticks of the whole runs of those models,
+    checked against the models' own kernels before they are timed."""
+    import plain2d
+
+    from grainflow import threads as gthreads
+    from grainflow.run.simulation import prepare
+
+    for model in ("hk", "modified"):
+        err = plain2d.agree(pile_2d(32, model))
+        if err != 0.0:
+            raise SystemExit(f"the plain {model} loop disagrees with grainflow by {err}")
+        m, state, _ = prepare(pile_2d(n, model))
+        loop = plain2d.PlainLoop(m, state.u, state.v, 0.5 * m.stable_step(state.u, state.v))
+        loop(1)  # compile
+        for t in threads:
+            def run(count: int, loop: Any = loop, t: int = t) -> None:
+                with gthreads.using(t):
+                    loop(count)
+            variants[f"plain {model}@{t}"] = run
+            meta[f"plain {model}@{t}"] = {
+                "name": f"plain numba loop of the {model} scheme (fixed dt, no checks)",
+                "threads": t}
 
 
 def section_whole(args: argparse.Namespace) -> list[Row]:
@@ -1014,7 +1044,9 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
     for (name, t), r in whole.items():
         if r["vs_c"] is not None and "directions" not in name and name.split()[-1] in (
                 "discrete", "discrete-conservative", "hk", "modified"):
-            lines.append(f"whole run, {name} {r['grid']} {t} thr: {r['vs_c']:.2f} of C "
+            what = ("its plain numba loop" if name.split()[-1] in ("hk", "modified")
+                    else "C")
+            lines.append(f"whole run, {name} {r['grid']} {t} thr: {r['vs_c']:.2f} of {what} "
                          f"(target >= 0.60: {_verdict(r['vs_c'] >= 0.6, r)})")
         if t == 1 and (name, 2) in whole:
             two = whole[(name, 2)]
@@ -1027,7 +1059,7 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
 def readme_table(rows: list[Row], header: str) -> str:
     """The rows with a rate as the README's Markdown table, headed by the machine line."""
     out = [f"Measured {header}", "",
-           "| what | grid | threads | M cell-updates/s | of the C loop | of py-pde |",
+           "| what | grid | threads | M cell-updates/s | of its yardstick | of py-pde |",
            "|---|---|---|---|---|---|"]
     for r in rows:
         if r["mcups"] is None:

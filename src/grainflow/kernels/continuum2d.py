@@ -26,41 +26,185 @@ summed per row, then in row order.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
 
-__all__ = ["exchange_rate", "hk_tendency", "modified_tendency", "reach", "transport_rate"]
+__all__ = ["fused_stage", "hk_tendency", "modified_tendency", "reach", "transport_rate"]
 
 _AXES = np.array([0, 2, 4, 6], dtype=np.int64)  # E, N, W, S in gradient2d.DIRECTIONS
 _DK = np.array([0, 1, 0, -1], dtype=np.int64)
 _DI = np.array([1, 0, -1, 0], dtype=np.int64)
 
 
-@njit(cache=True, parallel=True)
-def exchange_rate(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
-                  reach: np.ndarray, dx: float, alpha: float, gamma: float, gradient: int,
-                  du: np.ndarray) -> None:
-    """``du = gamma*reach*max(alpha - G, 0)*v`` on the table, ``0`` elsewhere.
+@njit(cache=True, inline="always")
+def _exchange(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
+              reach: np.ndarray, k: int, i: int, dx: float, alpha: float, gamma: float,
+              gradient: int) -> float:
+    """``gamma*reach*max(alpha - G, 0)*v`` at the active node ``(k, i)``.
 
     ``reach`` is 1 except at a node whose link to a sink ends on the table's edge within a
     cell, where it is the shortest such link over ``dx`` (:func:`reach`): a forward Euler
     stage with ``dt*gamma*max v <= dx`` then lifts no node above the critical slope toward
     the edge.
     """
-    ny, nx = u.shape
-    for k in prange(ny):
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                du[k, i] = 0.0
-            else:
-                g = slope(u, kinds, edges, k, i, dx, gradient)
-                du[k, i] = gamma * reach[k, i] * max(alpha - g, 0.0) * v[k, i]
+    g = slope(u, kinds, edges, k, i, dx, gradient)
+    return gamma * reach[k, i] * max(alpha - g, 0.0) * v[k, i]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, inline="always")
+def _hk_node(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
+             reach: np.ndarray, k: int, i: int, dx: float, alpha: float, beta: float,
+             gamma: float, gradient: int, out: float) -> tuple[float, float, float]:
+    """``(du, dv, out)`` of HK at the active node ``(k, i)``; the fluxes into sinks are added
+    to ``out`` (one by one, so that a row's sum does not depend on how it is cut up).
+
+    The flux through the face between a node and its neighbour is ``beta*drop/dx*v_up`` (per
+    unit length of face), ``drop = u - u_nb`` (``u/theta`` toward a sink), ``v_up`` taken on
+    the higher side; ``dv = -sum(fluxes)/dx - du + f``.
+    """
+    du = _exchange(u, v, kinds, edges, reach, k, i, dx, alpha, gamma, gradient)
+    inv = 1.0 / dx
+    vc = v[k, i]
+    net = 0.0
+    for a in range(4):
+        kn, i_n = k + _DK[a], i + _DI[a]
+        kind = kinds[kn, i_n]
+        if kind == WALL:
+            continue
+        g = edge_drop(u, kinds, edges, k, i, _AXES[a]) * inv
+        if g > 0.0:
+            q = beta * g * vc
+            net += q
+            if kind == SINK:
+                out += q
+        else:
+            net += beta * g * v[kn, i_n]  # inflow from a higher neighbour
+    return du, -net * inv - du + f[k, i], out
+
+
+@njit(cache=True, inline="always")
+def _modified_node(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
+                   edges: np.ndarray, reach: np.ndarray, k: int, i: int, dx: float,
+                   alpha: float, beta: float, gamma: float, gradient: int, out: float
+                   ) -> tuple[float, float, float]:
+    """``(du, dv, out)`` of the modified model at the active node ``(k, i)``; ``drop*v`` over
+    each face toward a sink is added to ``out``.
+
+    ``dv = beta/dx**2 * sum_nb rise_nb*(v_nb - v) - du + f`` over the neighbours higher by
+    more than ``eps = TIE_RTOL*alpha*dx``; at a node no neighbour is higher than,
+    ``dv = -beta/dx**2 * sum(drops)*v - du + f``.
+    """
+    du = _exchange(u, v, kinds, edges, reach, k, i, dx, alpha, gamma, gradient)
+    c = beta / (dx * dx)
+    eps = TIE_RTOL * alpha * dx
+    vc = v[k, i]
+    acc = 0.0
+    fed = False
+    drops = 0.0
+    for a in range(4):
+        kn, i_n = k + _DK[a], i + _DI[a]
+        kind = kinds[kn, i_n]
+        if kind == WALL:
+            continue
+        d = edge_drop(u, kinds, edges, k, i, _AXES[a])
+        if d < -eps:
+            fed = True
+            acc -= d * (v[kn, i_n] - vc)
+        elif d > 0.0:
+            drops += d
+            if kind == SINK:
+                out += d * vc
+    if not fed:
+        acc = -drops * vc
+    return du, c * acc - du + f[k, i], out
+
+
+@njit(cache=True, inline="always")
+def _outflow(hk: bool, rows: np.ndarray, dx: float, beta: float) -> float:
+    """The outflow rate from the per-row sums of a node function's ``out``, in row order."""
+    total = 0.0
+    for k in range(rows.shape[0]):
+        total += rows[k]
+    return total * dx if hk else beta * total
+
+
+def _loops(node: Any, hk: bool) -> tuple[Any, Any]:
+    """``(tendency, stage)``: the model's tendency and its fused SSP stage, loops over the
+    table of the node function ``node``, compiled for that model alone."""
+
+    @njit(cache=True, parallel=True)
+    def tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
+                 edges: np.ndarray, reach: np.ndarray, dx: float, alpha: float, beta: float,
+                 gamma: float, gradient: int, du: np.ndarray, dv: np.ndarray, rows: np.ndarray
+                 ) -> float:
+        ny, nx = u.shape
+        for k in prange(ny):
+            out_row = 0.0
+            for i in range(nx):
+                if kinds[k, i] != ACTIVE:
+                    du[k, i] = 0.0
+                    dv[k, i] = 0.0
+                    continue
+                a, b, out_row = node(u, v, f, kinds, edges, reach, k, i, dx, alpha, beta,
+                                     gamma, gradient, out_row)
+                du[k, i] = a
+                dv[k, i] = b
+            rows[k] = out_row
+        return _outflow(hk, rows, dx, beta)
+
+    @njit(cache=True, parallel=True)
+    def stage(a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray, cu: np.ndarray,
+              cv: np.ndarray, f: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
+              reach: np.ndarray, dx: float, alpha: float, beta: float, gamma: float,
+              gradient: int, u_out: np.ndarray, v_out: np.ndarray, rows: np.ndarray) -> float:
+        ny, nx = cu.shape
+        for k in prange(ny):
+            out_row = 0.0
+            for i in range(nx):
+                if kinds[k, i] != ACTIVE:
+                    du = dv = 0.0
+                else:
+                    du, dv, out_row = node(cu, cv, f, kinds, edges, reach, k, i, dx, alpha,
+                                           beta, gamma, gradient, out_row)
+                u_out[k, i] = a * u0[k, i] + b * (cu[k, i] + dt * du)
+                v_out[k, i] = a * v0[k, i] + b * (cv[k, i] + dt * dv)
+            rows[k] = out_row
+        return _outflow(hk, rows, dx, beta)
+
+    return tendency, stage
+
+
+_HK_TENDENCY, _HK_STAGE = _loops(_hk_node, True)
+_MODIFIED_TENDENCY, _MODIFIED_STAGE = _loops(_modified_node, False)
+
+
+@njit(cache=True)
+def fused_stage(hk: bool, a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray,
+                cu: np.ndarray, cv: np.ndarray, f: np.ndarray, kinds: np.ndarray,
+                edges: np.ndarray, reach: np.ndarray, dx: float, alpha: float, beta: float,
+                gamma: float, gradient: int, u_out: np.ndarray, v_out: np.ndarray,
+                rows: np.ndarray) -> float:
+    """One SSP stage ``y_out = a*y0 + b*(y + dt*L(y))``, ``L`` the tendency of HK (``hk``) or
+    of the modified model at ``y``.
+
+    The arithmetic of :func:`hk_tendency` (or :func:`modified_tendency`) followed by
+    :func:`grainflow.kernels.stages.ssp_stage`, in one pass; ``u_out``, ``v_out`` must not be
+    ``cu``, ``cv`` (they may be ``u0``, ``v0``, read at the node only). Returns the outflow
+    rate of ``y``.
+    """
+    if hk:
+        return _HK_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
+                         gamma, gradient, u_out, v_out, rows)
+    return _MODIFIED_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
+                           gamma, gradient, u_out, v_out, rows)
+
+
+@njit(cache=True)
 def hk_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
                 edges: np.ndarray, reach: np.ndarray, dx: float, alpha: float, beta: float,
                 gamma: float, gradient: int, du: np.ndarray, dv: np.ndarray, rows: np.ndarray
@@ -69,42 +213,14 @@ def hk_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
 
     The flux through the face between a node and its neighbour is ``beta*drop/dx*v_up`` (per
     unit length of face), ``drop = u - u_nb`` (``u/theta`` toward a sink), ``v_up`` taken on
-    the higher side; ``dv = -sum(fluxes)/dx - du + f``. Returns the outflow rate
-    ``dx*sum(fluxes into sinks)`` (mass per unit time).
+    the higher side; ``dv = -sum(fluxes)/dx - du + f``, ``du = gamma*reach*max(alpha - G, 0)*v``.
+    Returns the outflow rate ``dx*sum(fluxes into sinks)`` (mass per unit time).
     """
-    ny, nx = u.shape
-    exchange_rate(u, v, kinds, edges, reach, dx, alpha, gamma, gradient, du)
-    inv = 1.0 / dx
-    for k in prange(ny):
-        out_row = 0.0
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                dv[k, i] = 0.0
-                continue
-            vc = v[k, i]
-            net = 0.0
-            for a in range(4):
-                kn, i_n = k + _DK[a], i + _DI[a]
-                kind = kinds[kn, i_n]
-                if kind == WALL:
-                    continue
-                g = edge_drop(u, kinds, edges, k, i, _AXES[a]) * inv
-                if g > 0.0:
-                    q = beta * g * vc
-                    net += q
-                    if kind == SINK:
-                        out_row += q
-                else:
-                    net += beta * g * v[kn, i_n]  # inflow from a higher neighbour
-            dv[k, i] = -net * inv - du[k, i] + f[k, i]
-        rows[k] = out_row
-    total = 0.0
-    for k in range(ny):
-        total += rows[k]
-    return total * dx
+    return _HK_TENDENCY(u, v, f, kinds, edges, reach, dx, alpha, beta, gamma, gradient, du, dv,
+                        rows)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def modified_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
                       edges: np.ndarray, reach: np.ndarray, dx: float, alpha: float,
                       beta: float, gamma: float, gradient: int, du: np.ndarray, dv: np.ndarray,
@@ -120,41 +236,8 @@ def modified_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.nda
     (the flux form of HK at that node, the discrete models' peak). Returns the flux rate
     ``beta*sum(drop*v)`` over the faces toward sinks (the advective form is not conservative).
     """
-    ny, nx = u.shape
-    exchange_rate(u, v, kinds, edges, reach, dx, alpha, gamma, gradient, du)
-    c = beta / (dx * dx)
-    eps = TIE_RTOL * alpha * dx
-    for k in prange(ny):
-        out_row = 0.0
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                dv[k, i] = 0.0
-                continue
-            vc = v[k, i]
-            acc = 0.0
-            fed = False
-            drops = 0.0
-            for a in range(4):
-                kn, i_n = k + _DK[a], i + _DI[a]
-                kind = kinds[kn, i_n]
-                if kind == WALL:
-                    continue
-                d = edge_drop(u, kinds, edges, k, i, _AXES[a])
-                if d < -eps:
-                    fed = True
-                    acc -= d * (v[kn, i_n] - vc)
-                elif d > 0.0:
-                    drops += d
-                    if kind == SINK:
-                        out_row += d * vc
-            if not fed:
-                acc = -drops * vc
-            dv[k, i] = c * acc - du[k, i] + f[k, i]
-        rows[k] = out_row
-    total = 0.0
-    for k in range(ny):
-        total += rows[k]
-    return beta * total
+    return _MODIFIED_TENDENCY(u, v, f, kinds, edges, reach, dx, alpha, beta, gamma, gradient,
+                              du, dv, rows)
 
 
 @njit(cache=True, parallel=True)

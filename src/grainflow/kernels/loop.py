@@ -47,7 +47,6 @@ from grainflow.kernels import (
     discrete2d,
     program,
     rates,
-    stages,
     stencil_codegen,
 )
 from grainflow.kernels.constants import TIE_RTOL
@@ -84,7 +83,7 @@ FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
               ("u_mid", "v_mid", "scratch", "stages"))
        for code, name in ((HK_1D, "hk"), (MODIFIED_1D, "modified"), (BCRE_1D, "bcre"))},
     **{code: (f"{name}, 2-D", ("dx", "alpha", "beta", "gamma", "gradient"),
-              ("kinds", "edges", "reach", "rows", "du", "dv", "stages"))
+              ("kinds", "edges", "reach", "rows", "u_mid", "v_mid", "stages"))
        for code, name in ((HK_2D, "hk"), (MODIFIED_2D, "modified"))},
 }
 
@@ -162,27 +161,23 @@ def _line_step(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: floa
 @njit(cache=True, inline="always")
 def _plane_step(hk: bool, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float,
                 u_new: np.ndarray, v_new: np.ndarray, ws: Any, prm: Any) -> float:
-    """One step of a 2-D continuum model: its tendency, then the SSP stage, per stage."""
+    """One step of a 2-D continuum model: the stages of its SSP scheme, each one pass
+    (:func:`grainflow.kernels.continuum2d.fused_stage`) from the last one's output, the last
+    into ``(u_new, v_new)``; returns the outflow of the step."""
     dx, alpha, beta, gamma, gradient = prm[0], prm[1], prm[2], prm[3], prm[4]
-    kinds, edges, reach, rows, du, dv, scheme = ws
-    size = u.size
-    u0, v0 = u.reshape(size), v.reshape(size)
-    un, vn = u_new.reshape(size), v_new.reshape(size)
-    fdu, fdv = du.reshape(size), dv.reshape(size)
+    kinds, edges, reach, rows, u_mid, v_mid, scheme = ws
+    count = scheme.shape[0]
     outflow = 0.0
     cu, cv = u, v
-    for k in range(scheme.shape[0]):
+    for k in range(count):
         a, b = scheme[k, 0], scheme[k, 1]
-        if hk:
-            rate = continuum2d.hk_tendency(cu, cv, f, kinds, edges, reach, dx, alpha, beta,
-                                           gamma, gradient, du, dv, rows)
-        else:
-            rate = continuum2d.modified_tendency(cu, cv, f, kinds, edges, reach, dx, alpha,
-                                                 beta, gamma, gradient, du, dv, rows)
-        stages.ssp_stage(a, b, dt, u0, v0, cu.reshape(size), cv.reshape(size), fdu, fdv, un,
-                         vn)
+        last = (count - 1 - k) % 2 == 0  # the outputs alternate, the last into u_new
+        ou = u_new if last else u_mid
+        ov = v_new if last else v_mid
+        rate = continuum2d.fused_stage(hk, a, b, dt, u, v, cu, cv, f, kinds, edges, reach, dx,
+                                       alpha, beta, gamma, gradient, ou, ov, rows)
         outflow = b * (outflow + dt * rate)
-        cu, cv = u_new, v_new
+        cu, cv = ou, ov
     return outflow
 
 

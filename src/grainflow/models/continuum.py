@@ -72,10 +72,10 @@ class Plane:
     def family(self, p: Params, scheme: str) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
         """``(code, prm, ws)`` of the model in the compiled loop (:mod:`grainflow.kernels.loop`)."""
         shape = self.kinds.shape
-        self.du, self.dv = np.zeros(shape), np.zeros(shape)
+        self.u_mid, self.v_mid = np.zeros(shape), np.zeros(shape)  # the stages between
         code = loop.HK_2D if self.downhill else loop.MODIFIED_2D
         return (code, (self.dx, p.alpha, p.beta, p.gamma, self.gradient),
-                (self.kinds, self.edges, self.reach, self.rows, self.du, self.dv,
+                (self.kinds, self.edges, self.reach, self.rows, self.u_mid, self.v_mid,
                  _stages(scheme)))
 
     def tendency(self, p: Params, u: np.ndarray, v: np.ndarray, f: np.ndarray, du: np.ndarray,
