@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from grainflow.cli.common import check_folder, fail, one_line_os_errors
+from grainflow.cli.common import check_folder, fail, one_line_os_errors, read_result
 
 __all__ = ["export"]
 
@@ -30,26 +30,16 @@ __all__ = ["export"]
 def export(result: Path, to: Path, time: float | None, field: str, dtype: str,
            profile: bool) -> None:
     """Export RESULT (a .nc or .zarr written by 'grainflow run') to the file --to names."""
-    from grainflow.errors import ExportError, ScenarioError, one_line
+    from grainflow.errors import ExportError
     from grainflow.exporters import EXPORT_SUFFIXES
     from grainflow.exporters import export as export_result
-    from grainflow.io import open_result
-    from grainflow.readers import check_result
 
     if not result.exists():
         fail(f"{result}: no such file or folder")
     if to.suffix.lower() not in EXPORT_SUFFIXES:
         fail(f"--to {to}: exports are written as {', '.join(EXPORT_SUFFIXES)}")
     check_folder(to.parent, f"--to {to}")
-    try:
-        check_result(result)
-        ds = open_result(result)
-    except ScenarioError as exc:
-        fail(str(exc))
-    except Exception as exc:  # the netCDF, HDF5 and zarr libraries raise many kinds
-        fail(f"{result}: cannot read result ({one_line(exc)})")
-    if "u" not in ds.variables:
-        fail(f"{result}: not the result of a run")
+    ds = read_result(result)
     try:
         done = export_result(ds, to, time=time, field=field, dtype=dtype, profile=profile)
     except ExportError as exc:
