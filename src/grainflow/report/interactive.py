@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from grainflow.viz.common import pick_frames
+from grainflow.fields import unit
+from grainflow.viz.common import local, pick_frames
 
 __all__ = [
     "MAX_FRAMES", "MAX_NODES", "View", "figure_div", "map_view", "missing_plotly", "plotly_js",
@@ -125,6 +126,21 @@ def _profile_traces(results: Sequence[Any], names: Sequence[str], t: float) -> l
     return traces
 
 
+def _in(name: str, ds: Any) -> str:
+    """`` [m]``, `` [L]``: the unit of ``name`` in ``ds`` (:func:`grainflow.fields.unit`),
+    ``""`` for a pure number."""
+    text = unit(name, ds)
+    return f" [{text}]" if text else ""
+
+
+def _coordinate(name: str, ds: Any) -> str:
+    """``"x [m]"``, or ``"x - 500000 [m]"`` for coordinates counted from a far-off origin
+    (:func:`grainflow.viz.common.local`)."""
+    origin = ds[name].attrs.get("origin")
+    shift = "" if origin is None else f" - {float(origin):.10g}"
+    return f"{name}{shift}{_in(name, ds)}"
+
+
 def profile_view(results: Sequence[Any], names: Sequence[str]) -> View:
     """The 1-D view: ``u`` and ``u + v`` over the table (top), ``v`` at its own scale (below),
     a time slider over the saved frames of every result."""
@@ -138,12 +154,15 @@ def profile_view(results: Sequence[Any], names: Sequence[str]) -> View:
     vtop = max(float(np.max(ds["v"].values)) for ds in results) or 1.0
     fig = go.Figure(data=frames[-1].data, frames=frames)
     sliders, buttons = _slider(labels, "t = ")
+    first = results[0] if results else None
     fig.update_layout(
         height=620, margin={"l": 70, "r": 20, "t": 30, "b": 110}, hovermode="closest",
         xaxis={"domain": [0, 1], "anchor": "y", "showticklabels": False},
-        yaxis={"domain": [0.36, 1], "title": "height u, u+v [L]", "range": [0, 1.08 * top]},
-        xaxis2={"domain": [0, 1], "anchor": "y2", "matches": "x", "title": "x [L]"},
-        yaxis2={"domain": [0, 0.28], "title": "rolling layer v [L]",
+        yaxis={"domain": [0.36, 1], "title": "height u, u+v" + _in("u", first),
+               "range": [0, 1.08 * top]},
+        xaxis2={"domain": [0, 1], "anchor": "y2", "matches": "x",
+                "title": "x" + _in("x", first)},
+        yaxis2={"domain": [0, 0.28], "title": "rolling layer v" + _in("v", first),
                 "range": [0, 1.08 * vtop]},
         legend={"orientation": "h", "y": 1.02, "yanchor": "bottom", "x": 0},
         sliders=sliders, updatemenus=buttons, template="plotly_white")
@@ -170,7 +189,7 @@ def _map_traces(ds: Any, i: int, every: int, row: int) -> list[Any]:
     cells = np.stack([v[sub], (u + v)[sub]], axis=2).astype(np.float32)
     return [
         go.Heatmap(x=x[::every], y=y[::every], z=u[sub].astype(np.float32), customdata=cells,
-                   colorscale="Viridis", colorbar={"title": {"text": "u [L]"}, "x": 0.47,
+                   colorscale="Viridis", colorbar={"title": {"text": "u" + _in("u", ds)}, "x": 0.47,
                                                    "xanchor": "left", "len": 0.9},
                    hovertemplate="x = %{x:.4g}, y = %{y:.4g}<br>u = %{z:.5g}"
                                  "<br>v = %{customdata[0]:.5g}<br>u+v = %{customdata[1]:.5g}"
@@ -190,6 +209,7 @@ def map_view(ds: Any) -> View:
     the row through the final top, a time slider over the saved frames."""
     import plotly.graph_objects as go
 
+    ds = local(ds)
     times = ds["time"].values
     picks = pick_frames(times, MAX_FRAMES)
     nodes = max(ds.sizes["x"], ds.sizes["y"])
@@ -210,11 +230,11 @@ def map_view(ds: Any) -> View:
     sliders, buttons = _slider(labels, "t = ")
     fig.update_layout(
         height=560, margin={"l": 60, "r": 20, "t": 40, "b": 110}, template="plotly_white",
-        xaxis={"domain": [0, 0.46], "title": "x [L]", "constrain": "domain"},
-        yaxis={"scaleanchor": "x", "title": "y [L]", "constrain": "domain"},
-        xaxis2={"domain": [0.62, 1], "anchor": "y2", "title": "x [L]"},
+        xaxis={"domain": [0, 0.46], "title": _coordinate("x", ds), "constrain": "domain"},
+        yaxis={"scaleanchor": "x", "title": _coordinate("y", ds), "constrain": "domain"},
+        xaxis2={"domain": [0.62, 1], "anchor": "y2", "title": _coordinate("x", ds)},
         yaxis2={"domain": [0, 1], "anchor": "x2", "range": [0, 1.08 * htop],
-                "title": f"height along y = {y_row:.4g} [L]"},
+                "title": f"height along y = {y_row:.4g}" + _in("u", ds)},
         shapes=[{"type": "line", "x0": float(x[0]), "x1": float(x[-1]), "y0": y_row,
                  "y1": y_row, "xref": "x", "yref": "y",
                  "line": {"color": "white", "width": 1, "dash": "dash"}}],
