@@ -23,11 +23,11 @@ geysers                   geyser-cavity-compare, geyser-ledge-compare
 corner                    corner-compare, corner-growth
 diamond, cone             diamond, diamond-sections; cone, cone-sections
 crater, wall, pyramid     crater, wall, pyramid
+round-table               hk-round-table
 ========================  ===============================================================
 
-Not made here: ``hk-round-table.png`` compares the rolling layer of two versions of the code
-(before and after a change of the table's edge); ``docs/scripts/round_table.py --figure``
-draws it from two saved results (docs/2d.md).
+``round-table`` (``hk-round-table.png``) runs HK on a round table whose edge is given two
+ways, by an expression and by a mask file (docs/2d.md).
 """
 
 from __future__ import annotations
@@ -62,6 +62,23 @@ def _sections(name: str) -> Callable[[Path], None]:
                       title=name)
 
     return make
+
+
+def _round_table(folder: Path) -> None:
+    """HK on a round table at n = 100, t = 8 (docs/2d.md): the table as an expression (its
+    edge where the expression turns false) against the same disk read from a mask file (its
+    edge at the first nodes off the table), with ``docs/scripts/round_table.py``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "round_table", Path(__file__).resolve().parent / "scripts" / "round_table.py")
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    mask = script.run("hk", 100, 8.0, None, mask=True)
+    expression = script.run("hk", 100, 8.0, None)
+    script.figure(mask, expression, str(folder / "hk-round-table.png"),
+                  labels=("mask file", "expression"))
 
 
 def _job(name: str, commands: list[Command], figures: dict[str, str] | list[str]) -> None:
@@ -102,6 +119,7 @@ def _examples() -> None:
     _job("crater", [["example", "crater", "--out", "{out}"]], ["crater.png"])
     for name in ("wall", "pyramid"):
         _job(name, [["run", name, "--plot", f"{{out}}/{name}.png"]], [f"{name}.png"])
+    _job("round-table", [_round_table], ["hk-round-table.png"])
 
 
 _examples()

@@ -89,14 +89,17 @@ def measure(ds: Any) -> dict[str, float]:
     }
 
 
-def figure(before: Any, after: Any, path: str) -> None:
+def figure(before: Any, after: Any, path: str,
+           labels: tuple[str, str] = ("before", "after")) -> None:
+    """The standing layer's error and the rolling layer over the exact one, ``before`` (top)
+    and ``after`` (bottom), each row titled by its label."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axs = plt.subplots(2, 2, figsize=(9.2, 8.4), constrained_layout=True)
-    for row, (label, ds) in enumerate((("before", before), ("after", after))):
+    for row, (label, ds) in enumerate(zip(labels, (before, after), strict=True)):
         _, _, r, u_exact, v_exact = fields(ds)
         dx = float(ds.attrs["dx"])
         u, v = ds["u"].values[-1], ds["v"].values[-1]
