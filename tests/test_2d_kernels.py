@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 
 from conftest import random_grid
 from conftest import random_state_2d as random_state
-from grainflow.grids import ACTIVE, WALL, Grid2D
+from grainflow.grids import ACTIVE, SINK, WALL, Grid2D
 from grainflow.kernels import checks, stencil_codegen
-from grainflow.kernels.stencil import DIRECTIONS, open_directions, stencil
+from grainflow.kernels.stencil import DIRECTIONS, SINK_SHIFT, open_directions, stencil
 from grainflow.models.base import Params
 from grainflow.models.discrete import PaperDiscrete
 from grainflow.models.discrete_conservative import ConservativeDiscrete
@@ -135,6 +135,16 @@ def test_open_directions_match_numpy(rng) -> None:
         want = reference_open(grid.kinds, count)
         got = np.stack([(bits >> d) & 1 for d in range(count)]).astype(bool)
         assert np.array_equal(got, want)
+        # bit d + SINK_SHIFT: open toward a sink (where the kernels count outflow)
+        sten = stencil(count)
+        padded = np.pad(grid.kinds, 2, constant_values=ACTIVE)
+        ny, nx = grid.kinds.shape
+        for d in range(count):
+            a, b = 2 + sten.dk[d], 2 + sten.di[d]
+            target = padded[a: a + ny, b: b + nx]
+            sink = ((bits >> (d + SINK_SHIFT)) & 1).astype(bool)
+            assert np.array_equal(sink, want[d] & (target == SINK))
+        assert not (bits >> (SINK_SHIFT + count)).any()
         # symmetric: a pair of nodes is joined both ways or not at all
         sten = stencil(count)
         for d in range(sten.half):

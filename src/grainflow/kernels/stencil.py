@@ -12,7 +12,10 @@ A direction is *open* from an active node when its target lies in the array, is 
 (active): matter never jumps over a wall, a gap in the table or a corner of either. Openness is
 symmetric (the two ends of a segment see the same cells between them), so a pair of nodes is
 either joined both ways or not at all. The open directions of every node are one bit mask per
-node, computed once per table (:func:`open_directions`).
+node, computed once per table (:func:`open_directions`); bit ``d`` says that direction ``d`` is
+open, bit ``d + 16`` that it is open and leads to a sink (where the kernels count outflow and
+take the slope of a pair from its active end), so that the kernels need not read the kinds of
+the neighbours.
 """
 
 from __future__ import annotations
@@ -22,12 +25,15 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from grainflow.kernels.constants import ACTIVE, WALL
+from grainflow.kernels.constants import ACTIVE, SINK, WALL
 
-__all__ = ["DIRECTIONS", "Stencil", "open_directions", "stencil"]
+__all__ = ["DIRECTIONS", "SINK_SHIFT", "Stencil", "open_directions", "stencil"]
 
 #: The direction counts a 2-D discrete model accepts.
 DIRECTIONS = (4, 8, 16)
+
+#: Bit ``d + SINK_SHIFT`` of a node's mask: direction ``d`` is open and leads to a sink.
+SINK_SHIFT = 16
 
 _FORWARD = {
     4: ((0, 1), (1, 0)),
@@ -99,11 +105,14 @@ def _open_mask(kinds: np.ndarray, dk: np.ndarray, di: np.ndarray, out: np.ndarra
                         ok = kinds[c1k, c1i] == ACTIVE and kinds[c2k, c2i] == ACTIVE
                     if ok:
                         bits |= 1 << d
+                        if kinds[kk, ii] == SINK:
+                            bits |= 1 << (d + SINK_SHIFT)
             out[k, i] = bits
 
 
 def open_directions(kinds: np.ndarray, st: Stencil) -> np.ndarray:
-    """Bit mask of the open directions of every node (zero off the table), ``uint32``."""
+    """Bit mask of the open directions of every node (zero off the table), ``uint32``: bit
+    ``d`` for an open direction ``d``, and bit ``d + SINK_SHIFT`` too where it leads to a sink."""
     out = np.zeros(kinds.shape, dtype=np.uint32)
     _open_mask(np.ascontiguousarray(kinds), st.dk, st.di, out)
     out.flags.writeable = False

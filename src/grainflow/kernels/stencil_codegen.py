@@ -14,7 +14,10 @@ Names a ``@d`` line may use: ``{d}`` its index, ``{bit}`` its bit in the masks o
 directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}`` and
 ``{backbit}`` the opposite direction, and ``{edge}``, ``{ek}``, ``{ei}``, ``{sign}`` where the
 signed flux along it is kept (``edges[edge, k + ek, i + ei]``, negated for a backward
-direction), ``{is_back}`` whether it is a backward one. A ``@f`` line may use ``{e}`` (the
+direction), ``{sinkbit}`` its bit in the masks
+when it is open and leads to a sink, ``{checkbit}`` the bit of the pairs whose slope a node
+checks (a forward direction's open bit; a backward one's sink bit: a pair of active nodes is
+checked from its other end). A ``@f`` line may use ``{e}`` (the
 forward direction), ``{bit}``, ``{backbit}``, ``{dk}`` and ``{di}``.
 """
 
@@ -27,7 +30,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from grainflow.kernels.stencil import stencil
+from grainflow.kernels.stencil import SINK_SHIFT, stencil
 
 __all__ = ["expand", "load", "module_source"]
 
@@ -45,6 +48,7 @@ from grainflow.kernels.checks import (
 ACTIVE, SINK = {active}, {sink}
 TIE_RTOL = {tie!r}
 LIMITER_SWEEPS = {sweeps}
+SINK_SHIFT = {sink_shift}
 '''
 
 
@@ -62,7 +66,8 @@ def _directions(count: int) -> list[dict[str, str]]:
             "ek": "0" if forward else str(int(st.dk[d])),
             "ei": "0" if forward else str(int(st.di[d])),
             "sign": "" if forward else "-",
-            "is_back": "False" if forward else "True",
+            "sinkbit": str(1 << (d + SINK_SHIFT)),
+            "checkbit": str(1 << d) if forward else str(1 << (d + SINK_SHIFT)),
         })
     return out
 
@@ -100,7 +105,7 @@ def module_source(count: int) -> str:
     from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL
 
     head = _HEADER.format(count=count, active=ACTIVE, sink=SINK, sweeps=t.LIMITER_SWEEPS,
-                         tie=TIE_RTOL)
+                         tie=TIE_RTOL, sink_shift=SINK_SHIFT)
     return head + "\n\n" + "\n\n".join(expand(body, count) for body in t.TEMPLATES)
 
 

@@ -6,8 +6,10 @@ once per direction of the stencil, lines that begin with ``@f`` once per forward
 rest is taken as it is.
 
 Notation. Arrays are indexed ``[k, i]``; ``kinds`` marks sinks, active nodes and walls
-(:mod:`grainflow.kernels.constants`), ``opn`` the open directions of every active node as bits
-(:mod:`grainflow.kernels.stencil`). For a direction ``d`` of length ``h_d*dx`` the *reduced
+(:mod:`grainflow.kernels.constants`), ``opn`` the open directions of every active node as bits,
+and above them (``SINK_SHIFT``) the open directions that lead to a sink
+(:mod:`grainflow.kernels.stencil`): the kernels read the kinds of a node, never of its
+neighbours. For a direction ``d`` of length ``h_d*dx`` the *reduced
 drop* is ``g_d = (u - u_nb)/h_d``, so the slope is ``g_d/dx``; a neighbour is lower when ``g_d``
 exceeds ``eps = TIE_RTOL*alpha*dx``. With the four axis directions everything reduces to
 Section 8.
@@ -155,7 +157,7 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             m = opn[k, i]
             inflow, out = _in_out(edges, m, k, i)
             v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
-            @d if m & {bit} and kinds[k + {dk}, i + {di}] == SINK:
+            @d if m & {sinkbit}:
             @d     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
         row_out[k] = out_row
     total_out = 0.0
@@ -205,16 +207,16 @@ def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
             m = opn[k, i]
             c = u[k, i]
             top = -np.inf
-            ceiling = np.inf
             @d if m & {bit}:
-            @d     nb = u[k + {dk}, i + {di}]
-            @d     top = max(top, (c - nb) * {invh})
-            @d     ceiling = min(ceiling, nb + alpha * {h} * dx)
+            @d     top = max(top, (c - u[k + {dk}, i + {di}]) * {invh})
             vi = v[k, i]
             if top > eps:
                 slope = min(top / dx, alpha)
                 du = gamma * dt * (alpha - slope) * vi
-            else:
+            else:  # the lowest ceiling min_d (u_d + alpha*h_d*dx), only where it is needed
+                ceiling = np.inf
+                @d if m & {bit}:
+                @d     ceiling = min(ceiling, u[k + {dk}, i + {di}] + alpha * {h} * dx)
                 du = min(vi, max(ceiling - c, 0.0))
             u_new[k, i] = c + du
             vs[k, i] = max(vi - (u_new[k, i] - c), 0.0)  # no -ulp(u) left by round-off
@@ -242,11 +244,8 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
             lower = False
             flux = 0.0
             speed = 0.0
-            to_sink = False
             @d if m & {bit}:
             @d     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
-            @d     if kinds[k + {dk}, i + {di}] == SINK:
-            @d         to_sink = True
             @d     if g > eps:
             @d         higher = True
             @d         kk, ii = k + {dk}, i + {di}
@@ -263,9 +262,9 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
                 res = vc + c * flux
                 loss = c * speed * vc
             v_new[k, i] = res + dt * f[k, i]
-            if to_sink:
+            if m >> SINK_SHIFT:  # a neighbour is a sink
                 r = 0.0
-                @d if m & {bit} and kinds[k + {dk}, i + {di}] == SINK:
+                @d if m & {sinkbit}:
                 @d     r += share[k, i] if mask[k, i] & {bit} else 0.0
                 out_row += r * loss
         row_out[k] = out_row
@@ -323,7 +322,7 @@ def _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol, enforc
         return MAX_HEIGHT, un + vn
     if enforce & ENFORCE_SLOPE:
         m = opn[k, i]
-        @d if m & {bit} and not ({is_back} and kinds[k + {dk}, i + {di}] == ACTIVE):
+        @d if m & {checkbit}:
         @d     diff = abs(un - u_new[k + {dk}, i + {di}])
         @d     if diff > slope_bound * {h} + tol:
         @d         return SLOPE, diff / ({h} * dx)
