@@ -10,6 +10,9 @@ constants in place of the names in braces — into a module of its own in the pe
 folder, which it then imports (numba caches the compiled kernels beside it, as for any module).
 The arithmetic is that of the templates, operation for operation, whatever the stencil.
 
+A line ``@max top = g`` becomes ``top`` = the largest of ``g0``, ``g1``, ... over every
+direction, taken as a tree of pairs.
+
 Names a ``@d`` line may use: ``{d}`` its index, ``{bit}`` its bit in the masks of open
 directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}`` and
 ``{backbit}`` the opposite direction, and ``{edge}``, ``{ek}``, ``{ei}``, ``{sign}`` where the
@@ -72,6 +75,19 @@ def _directions(count: int) -> list[dict[str, str]]:
     return out
 
 
+def _tree_max(line: str, names: list[str]) -> str:
+    """``@max top = g`` as ``top = max(max(g0, g1), max(g2, g3))`` over every direction: a
+    tree, so that the maxima do not wait on each other one after the other (the largest of
+    the same numbers, whatever the order)."""
+    indent = line[: len(line) - len(line.lstrip())]
+    target, prefix = (s.strip() for s in line.lstrip()[5:].split("="))
+    terms = [f"{prefix}{d}" for d in names]
+    while len(terms) > 1:
+        pairs = zip(terms[::2], terms[1::2], strict=False)  # an odd one out waits a round
+        terms = [f"max({a}, {b})" for a, b in pairs] + ([terms[-1]] if len(terms) % 2 else [])
+    return f"{indent}{target} = {terms[0]}"
+
+
 def expand(template: str, count: int) -> str:
     """``template`` with its ``@d`` and ``@f`` lines written out for the stencil of ``count``."""
     dirs = _directions(count)
@@ -84,6 +100,10 @@ def expand(template: str, count: int) -> str:
     while k < len(lines):
         stripped = lines[k].lstrip()
         tag = stripped[:3]
+        if stripped.startswith("@max "):
+            out.append(_tree_max(lines[k], [d["d"] for d in dirs]))
+            k += 1
+            continue
         if tag not in ("@d ", "@f "):
             out.append(lines[k])
             k += 1

@@ -58,9 +58,8 @@ def deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
                 continue
             m = opn[k, i]
             c = u[k, i]
-            top = -np.inf
-            @d if m & {bit}:
-            @d     top = max(top, (c - u[k + {dk}, i + {di}]) * {invh})
+            @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+            @max top = g
             slope = min(top / dx, alpha) if top > eps else 0.0
             du = gamma * dt * (alpha - slope) * v[k, i]
             u_new[k, i] = u[k, i] + du
@@ -104,8 +103,7 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             m = opn[k, i]
             uc = u_new[k, i]
             @d g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            top = -np.inf
-            @d top = max(top, g{d})
+            @max top = g
             if top <= eps:
                 continue
             cut = top - eps
@@ -181,8 +179,7 @@ def shares(u, kinds, opn, eps, mask, share):
             m = opn[k, i]
             c = u[k, i]
             @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            top = -np.inf
-            @d top = max(top, g{d})
+            @max top = g
             if top <= eps:
                 continue
             bits = 0
@@ -206,9 +203,8 @@ def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
                 continue
             m = opn[k, i]
             c = u[k, i]
-            top = -np.inf
-            @d if m & {bit}:
-            @d     top = max(top, (c - u[k + {dk}, i + {di}]) * {invh})
+            @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+            @max top = g
             vi = v[k, i]
             if top > eps:
                 slope = min(top / dx, alpha)
