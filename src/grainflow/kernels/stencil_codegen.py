@@ -10,11 +10,17 @@ constants in place of the names in braces — into a module of its own in the pe
 folder, which it then imports (numba caches the compiled kernels beside it, as for any module).
 The arithmetic is that of the templates, operation for operation, whatever the stencil.
 
+A line ``@max top = g`` becomes ``top`` = the largest of ``g0``, ``g1``, ... over every
+direction, taken as a tree of pairs.
+
 Names a ``@d`` line may use: ``{d}`` its index, ``{bit}`` its bit in the masks of open
 directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}`` and
 ``{backbit}`` the opposite direction, and ``{edge}``, ``{ek}``, ``{ei}``, ``{sign}`` where the
 signed flux along it is kept (``edges[edge, k + ek, i + ei]``, negated for a backward
-direction), ``{is_back}`` whether it is a backward one. A ``@f`` line may use ``{e}`` (the
+direction), ``{sinkbit}`` its bit in the masks
+when it is open and leads to a sink, ``{checkbit}`` the bit of the pairs whose slope a node
+checks (a forward direction's open bit; a backward one's sink bit: a pair of active nodes is
+checked from its other end). A ``@f`` line may use ``{e}`` (the
 forward direction), ``{bit}``, ``{backbit}``, ``{dk}`` and ``{di}``.
 """
 
@@ -27,7 +33,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from grainflow.kernels.stencil import stencil
+from grainflow.kernels.stencil import SINK_SHIFT, stencil
 
 __all__ = ["expand", "load", "module_source"]
 
@@ -45,6 +51,7 @@ from grainflow.kernels.checks import (
 ACTIVE, SINK = {active}, {sink}
 TIE_RTOL = {tie!r}
 LIMITER_SWEEPS = {sweeps}
+SINK_SHIFT = {sink_shift}
 '''
 
 
@@ -62,9 +69,23 @@ def _directions(count: int) -> list[dict[str, str]]:
             "ek": "0" if forward else str(int(st.dk[d])),
             "ei": "0" if forward else str(int(st.di[d])),
             "sign": "" if forward else "-",
-            "is_back": "False" if forward else "True",
+            "sinkbit": str(1 << (d + SINK_SHIFT)),
+            "checkbit": str(1 << d) if forward else str(1 << (d + SINK_SHIFT)),
         })
     return out
+
+
+def _tree_max(line: str, names: list[str]) -> str:
+    """``@max top = g`` as ``top = max(max(g0, g1), max(g2, g3))`` over every direction: a
+    tree, so that the maxima do not wait on each other one after the other (the largest of
+    the same numbers, whatever the order)."""
+    indent = line[: len(line) - len(line.lstrip())]
+    target, prefix = (s.strip() for s in line.lstrip()[5:].split("="))
+    terms = [f"{prefix}{d}" for d in names]
+    while len(terms) > 1:
+        pairs = zip(terms[::2], terms[1::2], strict=False)  # an odd one out waits a round
+        terms = [f"max({a}, {b})" for a, b in pairs] + ([terms[-1]] if len(terms) % 2 else [])
+    return f"{indent}{target} = {terms[0]}"
 
 
 def expand(template: str, count: int) -> str:
@@ -79,6 +100,10 @@ def expand(template: str, count: int) -> str:
     while k < len(lines):
         stripped = lines[k].lstrip()
         tag = stripped[:3]
+        if stripped.startswith("@max "):
+            out.append(_tree_max(lines[k], [d["d"] for d in dirs]))
+            k += 1
+            continue
         if tag not in ("@d ", "@f "):
             out.append(lines[k])
             k += 1
@@ -100,7 +125,7 @@ def module_source(count: int) -> str:
     from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL
 
     head = _HEADER.format(count=count, active=ACTIVE, sink=SINK, sweeps=t.LIMITER_SWEEPS,
-                         tie=TIE_RTOL)
+                         tie=TIE_RTOL, sink_shift=SINK_SHIFT)
     return head + "\n\n" + "\n\n".join(expand(body, count) for body in t.TEMPLATES)
 
 
