@@ -105,31 +105,46 @@ def _pretty(text: str) -> str:
     return _POWER.sub(lambda m: m.group(1).translate(_SUPERSCRIPT), text)
 
 
-def unit(name: str, ds: Any = None) -> str:
-    """The unit of ``name`` for a figure, from the attributes of ``ds`` (a result): its
-    ``units``, or its ``scale`` in a nondimensional result (``"L²"``); ``""`` for a pure
-    number. Without ``ds`` (or for an older result without units) the 1-D field's scale."""
+def unit_text(name: str, ds: Any = None) -> str | None:
+    """The unit string of ``name`` as ``ds`` (a result) writes it: its ``units``, or its
+    ``scale`` in a nondimensional result (``"L2"``); ``"1"`` for a pure number. Without ``ds``
+    (or for an older result without units) the field's nondimensional scale in the dimension of
+    ``ds`` (1-D without it); ``None`` for a name the table does not hold."""
     attrs: dict[str, Any] = {}
     if ds is not None and name in getattr(ds, "variables", ()):
         attrs = dict(ds[name].attrs)
-    text = attrs.get("scale") or attrs.get("units")
-    if text is None:
-        f = FIELDS.get(name)
-        ndim = 2 if ds is not None and "y" in getattr(ds, "dims", ()) else 1
-        text = NONDIMENSIONAL.scale(f.dimension(ndim)) if f is not None else "1"
-    text = str(text)
-    return "" if text == "1" else _pretty(text)
+    units = attrs.get("units")
+    if (units is None or str(units) == "1") and "scale" in attrs:
+        return str(attrs["scale"])
+    if units is not None:
+        return str(units)
+    f = FIELDS.get(name)
+    if f is None:
+        return None
+    ndim = 2 if ds is not None and "y" in getattr(ds, "dims", ()) else 1
+    return NONDIMENSIONAL.scale(f.dimension(ndim))
 
 
-def label(name: str, ds: Any = None) -> str:
-    """Plot label of a field, with the unit of ``ds`` (:func:`unit`): ``"x [m]"``,
-    ``"standing layer u [L]"``, ``"total mass [m³]"``; no brackets for a pure number.
+def unit(name: str, ds: Any = None) -> str:
+    """The unit of ``name`` for a figure (:func:`unit_text`, with powers as superscripts:
+    ``"L²"``, ``"m s⁻¹"``); ``""`` for a pure number."""
+    text = unit_text(name, ds)
+    return "" if text is None or text == "1" else _pretty(text)
+
+
+def words(name: str) -> str:
+    """What a label calls field ``name``: ``"standing layer u"``, ``"total mass"``.
 
     Symbols of one letter (``u``, ``v``, ``f``) follow the long name; longer names do not.
     """
     f = FIELDS[name]
-    text = unit(name, ds)
-    tail = f" [{text}]" if text else ""
     if f.long_name == name or len(name) > 1:
-        return f"{f.long_name}{tail}"
-    return f"{f.long_name} {name}{tail}"
+        return f.long_name
+    return f"{f.long_name} {name}"
+
+
+def label(name: str, ds: Any = None) -> str:
+    """Plot label of a field, with the unit of ``ds`` (:func:`unit`): ``"x [m]"``,
+    ``"standing layer u [L]"``, ``"total mass [m³]"``; no brackets for a pure number."""
+    text = unit(name, ds)
+    return f"{words(name)} [{text}]" if text else words(name)

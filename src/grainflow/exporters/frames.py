@@ -15,8 +15,7 @@ from typing import Any
 import numpy as np
 
 from grainflow.errors import ExportError
-from grainflow.fields import FIELDS
-from grainflow.units import NONDIMENSIONAL
+from grainflow.fields import unit_text
 
 __all__ = ["FIELD_NAMES", "Frame", "Georef", "georef", "pick_frame", "units_of"]
 
@@ -96,15 +95,7 @@ def georef(ds: Any, what: str) -> Georef:
 
 
 def units_of(ds: Any, name: str) -> str:
-    """The ``units`` attribute of variable ``name`` (its ``scale`` in a nondimensional result,
-    ``"L2"``), else the field table's nondimensional scale, else ``""``."""
-    if name in ds.variables:
-        attrs = ds[name].attrs
-        if attrs.get("units") == "1" and "scale" in attrs:
-            return str(attrs["scale"])
-        if "units" in attrs:
-            return str(attrs["units"])
-    meta = FIELDS.get(name)
-    if meta is None:
-        return ""
-    return NONDIMENSIONAL.scale(meta.dimension(2 if "y" in ds.dims else 1))
+    """The unit string of variable ``name`` in ``ds`` (:func:`grainflow.fields.unit_text`:
+    its ``units``, its ``scale`` in a nondimensional result, ``"L2"``), ``""`` for a name the
+    field table does not hold."""
+    return unit_text(name, ds) or ""

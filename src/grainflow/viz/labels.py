@@ -13,7 +13,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from grainflow.fields import label, unit
+from grainflow.fields import unit
+from grainflow.fields import words as field_words
 
 __all__ = ["GREEK", "axis_label", "heading", "parameters", "typeset", "typeset_units"]
 
@@ -26,7 +27,6 @@ _SYMBOLS: dict[str, str] = {"time": "t"}
 # the symbols written in italics where they stand as words of their own
 _MATH_WORD = re.compile(r"(?<![\w$+])(u\+v|u|v|f|t|x|y)(?![\w$+])")
 _GREEK_WORD = re.compile(r"\b(alpha|beta|gamma)\b")
-_LABEL = re.compile(r"^(?P<words>.*?)\s*\[(?P<units>[^\]]*)\]$")
 
 
 def typeset_units(units: str) -> str:
@@ -44,12 +44,6 @@ def typeset(text: str) -> str:
     return _MATH_WORD.sub(lambda m: f"${m.group(1)}$", text)
 
 
-def _units(name: str, ds: Any) -> str:
-    """The units of ``name`` in ``ds`` (:func:`grainflow.fields.unit`: its ``units``, or the
-    scale of a nondimensional result), ``""`` for a pure number."""
-    return unit(name, ds)
-
-
 def axis_label(name: str, ds: Any = None, what: str | None = None) -> str:
     """The axis label of field ``name``, typeset: ``"standing layer $u$ [L]"``, ``"time $t$
     [s]"`` (units from ``ds[name].attrs["units"]`` when set).
@@ -57,14 +51,11 @@ def axis_label(name: str, ds: Any = None, what: str | None = None) -> str:
     ``what`` replaces the words (``axis_label("u", ds, "height")`` -> ``"height [L]"``): a
     quantity measured in the field's units that is not a field of its own.
     """
-    match = _LABEL.match(label(name))
-    words = match.group("words") if match else label(name)
-    if what is not None:
-        words = what
-    elif name in _SYMBOLS and not words.endswith(f" {_SYMBOLS[name]}"):
-        words = f"{words} {_SYMBOLS[name]}"
-    units = typeset_units(_units(name, ds))
-    words = typeset(words)
+    text = field_words(name) if what is None else what
+    if what is None and name in _SYMBOLS and not text.endswith(f" {_SYMBOLS[name]}"):
+        text = f"{text} {_SYMBOLS[name]}"
+    units = typeset_units(unit(name, ds))
+    words = typeset(text)
     origin = _origin(name, ds)
     if origin is not None and what is None:  # coordinates counted from a far-off origin
         words = f"{words} − {origin:.10g}"
