@@ -386,5 +386,5 @@ def test_cone_with_sixteen_directions_is_round() -> None:
         r, ratio = anisotropy(u, ds["x"].values, ds["y"].values, (0.5, 0.5))
         spread[name] = float(ratio[r >= 0.1].max())
         steepest[name] = float(ds["steepest_slope"].values.max())
-    assert spread["cone"] < 1.08 and spread["diamond"] > 1.2
+    assert spread["cone"] < 1.045 and spread["diamond"] > 1.2  # all to the steepest: 1.056
     assert steepest["cone"] <= 1.0 + 1e-9 < 1.1 < steepest["diamond"]

@@ -207,3 +207,67 @@ def test_stencil_step_keeps_section_5_and_the_ledger(cls, count, seed) -> None:
     if cls.conservative:
         change = grid.integrate(u1 + v1) - grid.integrate(u + v)
         assert change == pytest.approx(-outflow, abs=1e-15 * max(1.0, grid.integrate(v)))
+
+
+# --- the split of the rolling matter on 8 and 16 directions: a plane's exact transport -------
+
+
+def _plane(nx: int, angle: float, slope: float) -> tuple[Grid2D, np.ndarray]:
+    """A square table and a plane falling at ``slope`` toward ``angle`` (from the x axis)."""
+    grid = Grid2D(1.0, 1.0, nx, nx)
+    y, x = np.meshgrid(grid.y, grid.x, indexing="ij")
+    u = 1.0 - slope * (np.cos(angle) * x + np.sin(angle) * y)
+    return grid, np.where(grid.kinds == ACTIVE, u, 0.0)
+
+
+@pytest.mark.parametrize("count", [8, 16])
+def test_conservative_split_moves_a_plane_down_its_gradient(count, rng) -> None:
+    """On a plane at any angle the conservative fluxes of a node move its rolling matter at
+    ``beta*|grad u|`` exactly down the gradient (``sum_d q_d*h_d*dx*e_d = dt*beta*v*grad``);
+    sending it all along the steepest carrier (the four-direction rule) would drift sideways by
+    up to 0.35 of that speed."""
+    sten = stencil(count)
+    for angle in np.concatenate([rng.uniform(0, 2 * np.pi, 12), np.radians([0, 45, 30, 22.5])]):
+        slope = rng.uniform(0.1, 0.9)
+        grid, u = _plane(12, angle, slope)
+        p = Params(alpha=1.0, beta=rng.uniform(0.5, 2.0), gamma=1.0, directions=count)
+        model = ConservativeDiscrete(p, grid)
+        v = np.where(grid.kinds == ACTIVE, 0.01, 0.0)
+        dt = 0.5 * model.stable_step(u, v)
+        u1, v1 = np.empty_like(u), np.empty_like(v)
+        model.step(u, v, np.zeros_like(u), dt, u1, v1)
+        k = i = 6
+        vs = v[k, i] - (u1[k, i] - u[k, i])
+        moved = np.zeros(2)
+        for e in sten.forward_carriers:  # what (k, i) sends along e and along its opposite
+            dk, di = int(sten.dk[e]), int(sten.di[e])
+            ahead, behind = model._edges[e, k, i], model._edges[e, k - dk, i - di]
+            moved += (max(ahead, 0.0) - max(-behind, 0.0)) * grid.dx * np.array([di, dk])
+        want = dt * p.beta * vs * slope * np.array([np.cos(angle), np.sin(angle)])
+        np.testing.assert_allclose(moved, want, rtol=1e-12, atol=1e-15,
+                                   err_msg=f"angle {np.degrees(angle):.1f} deg")
+
+
+@pytest.mark.parametrize("count", [8, 16])
+def test_paper_shares_weigh_a_plane_down_its_gradient(count, rng) -> None:
+    """The paper variant's splitting coefficients on a plane: ``sum_d r_d*g_d*e_d`` is the
+    gradient's descent times ``dx`` (its transport along (8.2) moves matter straight down)."""
+    sten = stencil(count)
+    kernels = stencil_codegen.load(count)
+    for angle in rng.uniform(0, 2 * np.pi, 16):
+        slope = rng.uniform(0.1, 0.9)
+        grid, u = _plane(12, angle, slope)
+        opn = open_directions(grid.kinds, sten)
+        mask, share = np.zeros(grid.shape, np.uint32), np.zeros((2, *grid.shape))
+        eps = 1e-9 * grid.dx
+        kernels.shares(u, grid.kinds, opn, eps, mask, share)
+        k = i = 6
+        weighed = np.zeros(2)
+        bits = [d for d in range(count) if int(mask[k, i]) >> d & 1]
+        assert len(bits) in (1, 2) and set(bits) <= set(sten.carriers)
+        for j, d in enumerate(sorted(bits)):
+            dk, di, h = int(sten.dk[d]), int(sten.di[d]), float(sten.h[d])
+            g = (u[k, i] - u[k + dk, i + di]) / h
+            weighed += share[j if len(bits) == 2 else 0, k, i] * g * np.array([di, dk]) / h
+        want = grid.dx * slope * np.array([np.cos(angle), np.sin(angle)])
+        np.testing.assert_allclose(weighed, want, rtol=1e-12, atol=1e-15)

@@ -27,13 +27,16 @@ from numba import njit
 
 from grainflow.kernels.constants import ACTIVE, SINK, WALL
 
-__all__ = ["DIRECTIONS", "SINK_SHIFT", "Stencil", "open_directions", "stencil"]
+__all__ = ["DIRECTIONS", "PAIR_COS", "SINK_SHIFT", "Stencil", "open_directions", "stencil"]
 
 #: The direction counts a 2-D discrete model accepts.
 DIRECTIONS = (4, 8, 16)
 
 #: Bit ``d + SINK_SHIFT`` of a node's mask: direction ``d`` is open and leads to a sink.
 SINK_SHIFT = 16
+
+#: The cosine of the angle between two neighbouring carriers of 8 or 16 directions (45 degrees).
+PAIR_COS = float(np.sqrt(0.5))
 
 _FORWARD = {
     4: ((0, 1), (1, 0)),
@@ -54,17 +57,37 @@ class Stencil:
         Row and column offsets, ``int64[D]``; ``d + D//2`` is the opposite of ``d``.
     h
         Length of each direction in units of ``dx``, ``float64[D]``.
+    carriers
+        The directions that carry rolling matter, in index order (all of 4 or 8; the axes and
+        diagonals of 16).
+    prev, next
+        For a carrier, the carriers on either side of it by angle (counter-clockwise ``next``);
+        ``-1`` for a direction that carries nothing.
     """
 
     count: int
     dk: np.ndarray
     di: np.ndarray
     h: np.ndarray
+    carriers: tuple[int, ...]
+    prev: tuple[int, ...]
+    next: tuple[int, ...]
 
     @property
     def half(self) -> int:
         """Number of forward directions, ``D // 2``."""
         return self.count // 2
+
+    @property
+    def paired(self) -> bool:
+        """Whether a node's matter is split between the two carriers that bracket its steepest
+        descent (8 and 16 directions), rather than shared equally by its steepest ones (4)."""
+        return self.count > 4
+
+    @property
+    def forward_carriers(self) -> tuple[int, ...]:
+        """The forward carriers: one signed flux per segment along each (``edges[e]``)."""
+        return tuple(d for d in self.carriers if d < self.half)
 
 
 def stencil(count: int) -> Stencil:
@@ -79,7 +102,12 @@ def stencil(count: int) -> Stencil:
     h = np.sqrt((dk * dk + di * di).astype(np.float64))
     for a in (dk, di, h):
         a.flags.writeable = False
-    return Stencil(count, dk, di, h)
+    carriers = tuple(d for d in range(count) if max(abs(int(dk[d])), abs(int(di[d]))) == 1)
+    ring = sorted(carriers, key=lambda d: float(np.arctan2(dk[d], di[d])) % (2 * np.pi))
+    prev, nxt = [-1] * count, [-1] * count
+    for j, d in enumerate(ring):
+        prev[d], nxt[d] = ring[j - 1], ring[(j + 1) % len(ring)]
+    return Stencil(count, dk, di, h, carriers, tuple(prev), tuple(nxt))
 
 
 @njit(cache=True)

@@ -10,8 +10,10 @@ constants in place of the names in braces — into a module of its own in the pe
 folder, which it then imports (numba caches the compiled kernels beside it, as for any module).
 The arithmetic is that of the templates, operation for operation, whatever the stencil.
 
-A line ``@max top = g`` becomes ``top`` = the largest of ``g0``, ``g1``, ... over every
-direction, taken as a tree of pairs.
+Lines that begin with ``@t`` are written out once per carrier (a direction that carries rolling
+matter, :attr:`grainflow.kernels.stencil.Stencil.carriers`), and ``@f`` lines once per forward
+carrier. A line ``@max top = g`` becomes ``top`` = the largest of ``g0``, ``g1``, ... over every
+direction, taken as a tree of pairs; ``@tmax top = g`` the same over the carriers.
 
 Names a ``@d`` line may use: ``{d}`` its index, ``{bit}`` its bit in the masks of open
 directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}`` and
@@ -20,8 +22,12 @@ signed flux along it is kept (``edges[edge, k + ek, i + ei]``, negated for a bac
 direction), ``{sinkbit}`` its bit in the masks
 when it is open and leads to a sink, ``{checkbit}`` the bit of the pairs whose slope a node
 checks (a forward direction's open bit; a backward one's sink bit: a pair of active nodes is
-checked from its other end). A ``@f`` line may use ``{e}`` (the
-forward direction), ``{bit}``, ``{backbit}``, ``{dk}`` and ``{di}``.
+checked from its other end), ``{below}`` and ``{belowback}`` the bits below ``{bit}`` and
+``{backbit}``; a ``@t`` line also ``{prev}``, ``{next}``, ``{prevbit}``, ``{nextbit}``, the
+carriers on either side by angle. A ``@f`` line may use ``{e}`` (the forward carrier),
+``{bit}``, ``{backbit}``, ``{dk}`` and ``{di}``. The header gives ``PAIR`` (whether matter is
+split between the two carriers that bracket the steepest descent), ``PAIR_COS`` and
+``PAIR_INV_S2`` (the cosine of the angle between neighbouring carriers and ``1/sin**2`` of it).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from grainflow.kernels.stencil import SINK_SHIFT, stencil
+from grainflow.kernels.stencil import PAIR_COS, SINK_SHIFT, stencil
 
 __all__ = ["expand", "load", "module_source"]
 
@@ -52,6 +58,9 @@ ACTIVE, SINK = {active}, {sink}
 TIE_RTOL = {tie!r}
 LIMITER_SWEEPS = {sweeps}
 SINK_SHIFT = {sink_shift}
+PAIR = {pair}
+PAIR_COS = {pair_cos!r}
+PAIR_INV_S2 = {pair_inv_s2!r}
 '''
 
 
@@ -71,16 +80,20 @@ def _directions(count: int) -> list[dict[str, str]]:
             "sign": "" if forward else "-",
             "sinkbit": str(1 << (d + SINK_SHIFT)),
             "checkbit": str(1 << d) if forward else str(1 << (d + SINK_SHIFT)),
+            "below": str((1 << d) - 1), "belowback": str((1 << back) - 1),
+            "prev": str(st.prev[d]), "next": str(st.next[d]),
+            "prevbit": str(1 << st.prev[d]) if st.prev[d] >= 0 else "0",
+            "nextbit": str(1 << st.next[d]) if st.next[d] >= 0 else "0",
         })
     return out
 
 
 def _tree_max(line: str, names: list[str]) -> str:
-    """``@max top = g`` as ``top = max(max(g0, g1), max(g2, g3))`` over every direction: a
-    tree, so that the maxima do not wait on each other one after the other (the largest of
-    the same numbers, whatever the order)."""
+    """``@max top = g`` (or ``@tmax``) as ``top = max(max(g0, g1), max(g2, g3))`` over the
+    directions ``names``: a tree, so that the maxima do not wait on each other one after the
+    other (the largest of the same numbers, whatever the order)."""
     indent = line[: len(line) - len(line.lstrip())]
-    target, prefix = (s.strip() for s in line.lstrip()[5:].split("="))
+    target, prefix = (s.strip() for s in line.lstrip().split(" ", 1)[1].split("="))
     terms = [f"{prefix}{d}" for d in names]
     while len(terms) > 1:
         pairs = zip(terms[::2], terms[1::2], strict=False)  # an odd one out waits a round
@@ -91,20 +104,23 @@ def _tree_max(line: str, names: list[str]) -> str:
 def expand(template: str, count: int) -> str:
     """``template`` with its ``@d`` and ``@f`` lines written out for the stencil of ``count``."""
     dirs = _directions(count)
+    st = stencil(count)
     half = count // 2
+    carriers = [dirs[d] for d in st.carriers]
     forward = [{"e": str(e), "bit": str(1 << e), "backbit": str(1 << (e + half)),
-                "dk": dirs[e]["dk"], "di": dirs[e]["di"]} for e in range(half)]
+                "dk": dirs[e]["dk"], "di": dirs[e]["di"]} for e in st.forward_carriers]
     lines = template.splitlines()
     out: list[str] = []
     k = 0
     while k < len(lines):
         stripped = lines[k].lstrip()
         tag = stripped[:3]
-        if stripped.startswith("@max "):
-            out.append(_tree_max(lines[k], [d["d"] for d in dirs]))
+        if stripped.startswith(("@max ", "@tmax ")):
+            names = dirs if stripped.startswith("@max ") else carriers
+            out.append(_tree_max(lines[k], [d["d"] for d in names]))
             k += 1
             continue
-        if tag not in ("@d ", "@f "):
+        if tag not in ("@d ", "@f ", "@t "):
             out.append(lines[k])
             k += 1
             continue
@@ -114,7 +130,7 @@ def expand(template: str, count: int) -> str:
             indent = line[: len(line) - len(line.lstrip())]
             block.append(indent + line.lstrip()[3:])
             k += 1
-        for values in (dirs if tag == "@d " else forward):
+        for values in {"@d ": dirs, "@t ": carriers, "@f ": forward}[tag]:
             out.extend(line.format(**values) for line in block)
     return "\n".join(out) + "\n"
 
@@ -125,7 +141,8 @@ def module_source(count: int) -> str:
     from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL
 
     head = _HEADER.format(count=count, active=ACTIVE, sink=SINK, sweeps=t.LIMITER_SWEEPS,
-                         tie=TIE_RTOL, sink_shift=SINK_SHIFT)
+                         tie=TIE_RTOL, sink_shift=SINK_SHIFT, pair=stencil(count).paired,
+                         pair_cos=PAIR_COS, pair_inv_s2=1.0 / (1.0 - PAIR_COS * PAIR_COS))
     return head + "\n\n" + "\n\n".join(expand(body, count) for body in t.TEMPLATES)
 
 

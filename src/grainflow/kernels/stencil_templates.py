@@ -14,21 +14,35 @@ drop* is ``g_d = (u - u_nb)/h_d``, so the slope is ``g_d/dx``; a neighbour is lo
 exceeds ``eps = TIE_RTOL*alpha*dx``. With the four axis directions everything reduces to
 Section 8.
 
+- How a node splits its rolling matter over the carriers (``@t``: all of 4 or 8 directions,
+  the axes and diagonals of 16, :mod:`grainflow.kernels.stencil`). Among its lower carriers,
+  ``m`` are within ``eps`` of the largest ``g``. With four directions (Section 8) each of the
+  ``m`` gets ``r = 1/m``. With 8 or 16 (``PAIR``), where ``m = 1``, or ``m = 2`` and the two are
+  neighbours, the matter is split between the steepest carrier ``d1`` (drop ``g1``, the first
+  of the ``m``) and the steeper carrier beside it, ``d2`` (``g2``), 45 degrees apart, if
+  ``g2 > cos(45)*g1``: on a plane the two drops are the gradient's components along the two
+  directions, and ``a1 = (g1 - g2*cos)/sin**2``, ``a2 = (g2 - g1*cos)/sin**2`` are the
+  gradient's coordinates in the basis of the two (times ``dx``), so that sending ``a_d`` along
+  ``d`` moves the matter at ``beta*|grad u|`` straight down (where all of it goes along the
+  steepest direction it drifts sideways by up to 0.35 of that); ``r_d = a_d/g_d``. Otherwise
+  (a peak, a ridge, a saddle: ``m >= 3`` or two steepest apart) each of the ``m`` gets ``1/m``.
 - The mass-conserving variant (``deposit_rate``, ``step_conservative``): every node deposits
-  ``gamma*dt*(alpha - s)*v`` (``s`` the steepest slope, 0 with no lower neighbour) and sends
-  ``q_d = dt*beta*r_d*min(g_d, alpha*dx)*v*/(h_d*dx**2)`` toward each steepest lower direction,
-  ``r_d = 1/m`` among the ``m`` within ``eps`` of the largest ``g_d``. Matter crosses a segment
+  ``gamma*dt*(alpha - s)*v`` (``s`` the steepest slope over every direction, 0 with no lower
+  neighbour) and sends ``q_d = dt*beta*r_d*min(g_d, alpha*dx)*v*/(h_d*dx**2)`` along each
+  carrier it sends to (split: ``dt*beta*a_d*min(1, alpha*dx/g1)*v*/(h_d*dx**2)``; either way
+  the sum is at most ``dt*beta*alpha*v*/dx``). Matter crosses a segment
   only from its higher end to its lower one, so one signed number per segment holds it:
-  ``edges[e, k, i]`` is what goes from ``(k, i)`` along the forward direction ``e`` (negative:
+  ``edges[e, k, i]`` is what goes from ``(k, i)`` along the forward carrier ``e`` (negative:
   the other way). Without a source the inflow limiter scales all inflows of a node about to
   rise above ``bound`` by one factor, in Jacobi sweeps (the factors kept in ``v_new``
   meanwhile); ``step_conservative`` returns the outflow, or ``-1.0`` if the limiter did not
   settle in ``LIMITER_SWEEPS`` sweeps.
 - The paper's model (``deposit``, ``shares``, ``step_paper``, ``rate_paper``): (8.1) with the
   full conversion of a flat node or cavity capped at ``min_d (u_d + alpha*h_d*dx)``; the
-  splitting coefficients of every node as the bits of its steepest lower directions and
-  ``1/m``; (8.2) ``v <- v* + dt*beta*sum_d r_d*(rise_d/(h_d*dx))*(v*_d - v*)/(h_d*dx)`` over
-  the higher neighbours in the new layer, ``v <- 0`` at a peak, ``v*`` kept on a flat; and the
+  splitting coefficients of every node as the bits of the carriers it sends to and their
+  shares (``share[0]`` toward the lower bit, ``share[1]`` the higher); (8.2)
+  ``v <- v* + dt*beta*sum_d r_d*(rise_d/(h_d*dx))*(v*_d - v*)/(h_d*dx)`` over
+  the higher carriers in the new layer, ``v <- 0`` at a peak, ``v*`` kept on a flat; and the
   transport rate of the state for the step bound, on the two estimates of the new layer
   (:mod:`grainflow.kernels.rates`).
 - ``check_stencil``: the stepper's check of a tentative step (:mod:`grainflow.kernels.checks`)
@@ -102,17 +116,45 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
                 continue
             m = opn[k, i]
             uc = u_new[k, i]
-            @d g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            @max top = g
+            @t g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+            @tmax top = g
             if top <= eps:
                 continue
             cut = top - eps
             steep = 0
-            @d if g{d} > eps and g{d} >= cut:
-            @d     steep += 1
-            base = c * vs[k, i] / steep
-            @d if g{d} > eps and g{d} >= cut:
-            @d     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) * {invh})
+            @t if g{d} > eps and g{d} >= cut:
+            @t     steep += 1
+            pair = False
+            top1 = 0.0
+            top2 = 0.0
+            b1 = 0
+            b2 = 0
+            if PAIR and steep <= 2:  # the steepest carrier, and the steeper one beside it
+                found = False
+                @t if not found and g{d} > eps and g{d} >= cut:
+                @t     found = True
+                @t     top1 = g{d}
+                @t     b1 = {bit}
+                @t     if g{next} >= g{prev}:
+                @t         top2 = g{next}
+                @t         b2 = {nextbit}
+                @t     else:
+                @t         top2 = g{prev}
+                @t         b2 = {prevbit}
+                pair = top2 > eps and top2 > top1 * PAIR_COS and (steep == 1 or top2 >= cut)
+            base = c * vs[k, i]
+            if pair:
+                scale = min(1.0, cap / top1)
+                a1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 * scale
+                a2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 * scale
+                @t if {bit} == b1:
+                @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * a1 * {invh})
+                @t elif {bit} == b2:
+                @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * a2 * {invh})
+                continue
+            base = base / steep
+            @t if g{d} > eps and g{d} >= cut:
+            @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) * {invh})
     if bound < np.inf:
         slack = 1e-14 * bound
         settled = False
@@ -155,8 +197,8 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             m = opn[k, i]
             inflow, out = _in_out(edges, m, k, i)
             v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
-            @d if m & {sinkbit}:
-            @d     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
+            @t if m & {sinkbit}:
+            @t     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
         row_out[k] = out_row
     total_out = 0.0
     for k in range(ny):
@@ -168,27 +210,56 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
 _ADVECTIVE = '''
 @njit(cache=True, parallel=True)
 def shares(u, kinds, opn, eps, mask, share):
-    """Splitting coefficients: the bits of the steepest lower directions and 1/m for m of them."""
+    """Splitting coefficients: the bits of the directions a node sends to, and the share toward
+    the lower (``share[0]``) and the higher (``share[1]``) of two."""
     ny, nx = u.shape
     for k in prange(ny):
         for i in range(nx):
             mask[k, i] = 0
-            share[k, i] = 0.0
+            share[0, k, i] = 0.0
+            share[1, k, i] = 0.0
             if kinds[k, i] != ACTIVE:
                 continue
             m = opn[k, i]
             c = u[k, i]
-            @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            @max top = g
+            @t g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+            @tmax top = g
             if top <= eps:
                 continue
+            cut = top - eps
             bits = 0
-            count = 0
-            @d if g{d} > eps and g{d} >= top - eps:
-            @d     bits |= {bit}
-            @d     count += 1
+            steep = 0
+            @t if g{d} > eps and g{d} >= cut:
+            @t     bits |= {bit}
+            @t     steep += 1
+            pair = False
+            top1 = 0.0
+            top2 = 0.0
+            b1 = 0
+            b2 = 0
+            if PAIR and steep <= 2:  # the steepest carrier, and the steeper one beside it
+                found = False
+                @t if not found and g{d} > eps and g{d} >= cut:
+                @t     found = True
+                @t     top1 = g{d}
+                @t     b1 = {bit}
+                @t     if g{next} >= g{prev}:
+                @t         top2 = g{next}
+                @t         b2 = {nextbit}
+                @t     else:
+                @t         top2 = g{prev}
+                @t         b2 = {prevbit}
+                pair = top2 > eps and top2 > top1 * PAIR_COS and (steep == 1 or top2 >= cut)
+            if pair:
+                r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
+                r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
+                mask[k, i] = b1 | b2
+                share[0, k, i] = r1 if b1 < b2 else r2
+                share[1, k, i] = r2 if b1 < b2 else r1
+                continue
             mask[k, i] = bits
-            share[k, i] = 1.0 / count
+            share[0, k, i] = 1.0 / steep
+            share[1, k, i] = 1.0 / steep
 
 
 @njit(cache=True, parallel=True)
@@ -240,17 +311,20 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
             lower = False
             flux = 0.0
             speed = 0.0
-            @d if m & {bit}:
-            @d     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
-            @d     if g > eps:
-            @d         higher = True
-            @d         kk, ii = k + {dk}, i + {di}
-            @d         r_in = share[kk, ii] if mask[kk, ii] & {backbit} else 0.0
-            @d         r_in *= g * {invh}
-            @d         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
-            @d         speed += r_in
-            @d     elif g < -eps:
-            @d         lower = True
+            @t if m & {bit}:
+            @t     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
+            @t     if g > eps:
+            @t         higher = True
+            @t         kk, ii = k + {dk}, i + {di}
+            @t         mk = mask[kk, ii]
+            @t         r_in = 0.0
+            @t         if mk & {backbit}:
+            @t             r_in = share[0 if (mk & {belowback}) == 0 else 1, kk, ii]
+            @t         r_in *= g * {invh}
+            @t         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
+            @t         speed += r_in
+            @t     elif g < -eps:
+            @t         lower = True
             if not higher:
                 res = 0.0 if lower else vc
                 loss = vc - res
@@ -260,8 +334,9 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
             v_new[k, i] = res + dt * f[k, i]
             if m >> SINK_SHIFT:  # a neighbour is a sink
                 r = 0.0
-                @d if m & {sinkbit}:
-                @d     r += share[k, i] if mask[k, i] & {bit} else 0.0
+                mk = mask[k, i]
+                @t if m & {sinkbit} and mk & {bit}:
+                @t     r += share[0 if (mk & {below}) == 0 else 1, k, i]
                 out_row += r * loss
         row_out[k] = out_row
     total = 0.0
@@ -286,16 +361,22 @@ def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, 
             m = opn[k, i]
             moving = v[k, i] > 0.0
             s = 0.0
-            @d if m & {bit}:
-            @d     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
-            @d     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
-            @d     g = max(ga, gb)
-            @d     if g > eps:
-            @d         kk, ii = k + {dk}, i + {di}
-            @d         ra = share_a[kk, ii] if mask_a[kk, ii] & {backbit} else 0.0
-            @d         rb = share_b[kk, ii] if mask_b[kk, ii] & {backbit} else 0.0
-            @d         s += max(ra, rb) * min(g, alpha * dx) * {invh}
-            @d         moving = moving or v[k + {dk}, i + {di}] > 0.0
+            @t if m & {bit}:
+            @t     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
+            @t     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
+            @t     g = max(ga, gb)
+            @t     if g > eps:
+            @t         kk, ii = k + {dk}, i + {di}
+            @t         ma = mask_a[kk, ii]
+            @t         mb = mask_b[kk, ii]
+            @t         ra = 0.0
+            @t         rb = 0.0
+            @t         if ma & {backbit}:
+            @t             ra = share_a[0 if (ma & {belowback}) == 0 else 1, kk, ii]
+            @t         if mb & {backbit}:
+            @t             rb = share_b[0 if (mb & {belowback}) == 0 else 1, kk, ii]
+            @t         s += max(ra, rb) * min(g, alpha * dx) * {invh}
+            @t         moving = moving or v[k + {dk}, i + {di}] > 0.0
             if moving:
                 top = max(top, s)
         rows[k] = top

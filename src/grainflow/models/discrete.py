@@ -24,6 +24,13 @@ Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx**2/(beta*R))`` ke
 (:mod:`grainflow.kernels.rates`), held between ``alpha*dx`` (one critical higher neighbour:
 ``dt <= dx/(beta*alpha)``) and the worst case of Remark 4.1, ``2*alpha*dx`` (``4*alpha*dx`` in
 2-D). The stepper takes ``cfl`` times that and checks every step.
+
+In 2-D with 8 or 16 directions (``[model] directions``) the splitting coefficients ``r_nb`` of a
+node split its matter between the two carriers (axes and diagonals) that bracket its steepest
+descent, so that on a plane ``sum r_nb*rise_nb*e_nb`` is the gradient
+(:mod:`grainflow.kernels.stencil_templates`); the worst case of Remark 4.1 is then
+``sum alpha*dx/h`` over the carriers (``4 + 4/sqrt(2)`` times ``alpha*dx``), and the knight's
+moves of 16 bound the slope in (8.1) and (8.4) but carry nothing.
 """
 
 from __future__ import annotations
@@ -66,8 +73,9 @@ class PaperDiscrete:
         marks: tuple[np.ndarray, ...] = ()
         if grid.ndim == 2 and self.stencil.count > 4:  # and the stencil's kernels
             self.kernels = stencil_codegen.load(params.directions)
-            marks = (np.zeros(grid.shape, np.uint32), np.zeros(grid.shape),
-                     np.zeros(grid.shape, np.uint32), np.zeros(grid.shape))
+            shares = (2, *grid.shape)  # toward the lower and the higher of two directions
+            marks = (np.zeros(grid.shape, np.uint32), np.zeros(shares),
+                     np.zeros(grid.shape, np.uint32), np.zeros(shares))
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows,
                          *marks)
 
@@ -77,7 +85,7 @@ class PaperDiscrete:
         ua, ub, _, _, *marks = self._scratch
         if self.grid.ndim == 1:
             return loop.PAPER_1D, (dx, p.alpha, p.beta, p.gamma, 2.0), (self._vs, ua, ub)
-        worst = float((1.0 / self.stencil.h).sum())
+        worst = self._worst()
         if self.stencil.count == 4:
             return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0),
                     (self._kinds, self._vs, ua, ub, self._rows, self._mask))
@@ -85,12 +93,17 @@ class PaperDiscrete:
         return (code, (dx, p.alpha, p.beta, p.gamma, worst),
                 (self._kinds, self.open_directions, self._vs, ua, ub, self._rows, *marks))
 
+    def _worst(self) -> float:
+        """Remark 4.1's worst case on the stencil: every carrier a critical higher neighbour
+        whose whole share comes this way, the sum of ``1/h`` over the carriers."""
+        return float(sum(1.0 / self.stencil.h[d] for d in self.stencil.carriers))
+
     def stable_step(self, u: np.ndarray, v: np.ndarray) -> float:
         """Largest step that keeps Properties 5.1-5.4 (see the module Notes)."""
         # the transport rate of the state, between one critical higher neighbour and the worst
         # case of Remark 4.1 (2 in 1-D, 4 in 2-D, each at most alpha*dx above; on a stencil
         # the sum of 1/h over its directions, each at most alpha*h*dx above)
-        worst = 2.0 if v.ndim == 1 else float((1.0 / self.stencil.h).sum())
+        worst = 2.0 if v.ndim == 1 else self._worst()
         return discrete_stable_step(self, u, v, worst, self._scratch)
 
     def step(

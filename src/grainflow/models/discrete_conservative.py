@@ -25,7 +25,10 @@ source, 5.1 does not apply and the limiter is off.
 
 In 2-D (Section 8, (8.1)-(8.2)) the same rules run on a stencil of 4, 8 or 16 directions
 (``[model] directions``, :mod:`grainflow.kernels.stencil`): a direction of length ``h*dx`` has
-the slope ``drop/(h*dx)`` and carries ``dt*beta*r*slope*v*/(h*dx)``.
+the slope ``drop/(h*dx)`` and carries ``dt*beta*r*slope*v*/(h*dx)``. With 8 or 16 directions a
+node's matter is split between the two carriers (axes and diagonals) that bracket its steepest
+descent, in the proportions that move it at ``beta*|grad u|`` down the gradient of a plane
+(:mod:`grainflow.kernels.stencil_templates`); the knight's moves of 16 bound the slope only.
 
 Stable step: ``dt <= min(1/(gamma*alpha), dx/(gamma*max v), dx/(beta*alpha))`` (``v* >= 0``,
 no slope past ``alpha`` in one step, total outflow ``<= v*``;
@@ -65,7 +68,7 @@ class ConservativeDiscrete:
             self.stencil = stencil(params.directions)
             self.kernels = stencil_codegen.load(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
-            self._edges = np.zeros((self.stencil.half, *grid.shape))
+            self._edges = np.zeros((len(self.stencil.forward_carriers), *grid.shape))
             self._rows = np.zeros(grid.shape[0])
         else:  # fluxes to the left and right
             self._q = (np.zeros(grid.shape), np.zeros(grid.shape))

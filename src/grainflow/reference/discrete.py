@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 
 from grainflow.grids import ACTIVE, SINK, WALL
-from grainflow.kernels.stencil import stencil
+from grainflow.kernels.stencil import PAIR_COS, Stencil, stencil
 from grainflow.models.base import TIE_RTOL, Params
 
 __all__ = [
     "neighbours", "reference_deposit", "reference_deposit_2d", "reference_drops_2d",
-    "reference_open", "reference_shares", "reference_shares_2d", "reference_step",
-    "reference_step_2d", "reference_step_stencil", "shifted",
+    "reference_open", "reference_shares", "reference_shares_2d", "reference_split",
+    "reference_step", "reference_step_2d", "reference_step_stencil", "shifted",
 ]
 
 
@@ -184,6 +184,52 @@ def reference_open(kinds: np.ndarray, count: int) -> np.ndarray:
     return out
 
 
+def reference_split(
+    g: np.ndarray, eps: float, st: Stencil
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """How each node splits its rolling matter over the carriers of the stencil ``st``.
+
+    ``g[d]`` are the reduced drops (``-inf`` toward a closed direction). Returns ``(r, a,
+    paired, g1)``: ``r[d]`` the share toward ``d``; ``paired`` the nodes whose matter is split
+    between the steepest carrier ``d1`` (the first within ``eps`` of the largest drop) and the
+    steeper carrier ``d2`` beside it, 45 degrees apart, where ``d2`` is lower and either the
+    only other steepest one or no steepest one at all, and its drop exceeds ``cos(45) g1``;
+    there ``a[d1] = (g1 - g2 cos)/sin**2``, ``a[d2] = (g2 - g1 cos)/sin**2`` (the components
+    of the plane's gradient through the two drops along the two directions) and ``r = a/g``.
+    Every other node shares equally among its steepest carriers (``r = 1/m``; ``a = 0``), as
+    with the four axis directions always. ``g1`` is the steepest carrier's drop (0 where the
+    node sends nothing).
+    """
+    carrier = np.zeros(st.count, bool)
+    carrier[list(st.carriers)] = True
+    g = np.where(carrier[:, None, None], g, -np.inf)
+    top = g.max(axis=0)
+    steep = (g > eps) & (g >= top - eps) & (top > eps)
+    m = steep.sum(axis=0)
+    r = steep / np.maximum(m, 1)
+    a = np.zeros_like(g)
+    paired = np.zeros(top.shape, bool)
+    if not st.paired:
+        return r, a, paired, np.where(top > eps, top, 0.0)
+    inv_s2 = 1.0 / (1.0 - PAIR_COS * PAIR_COS)
+    d1 = np.argmax(steep, axis=0)
+    prev, nxt = np.asarray(st.prev)[d1], np.asarray(st.next)[d1]
+    pick = lambda d: np.take_along_axis(g, d[None], 0)[0]  # noqa: E731
+    g1, gp, gn = pick(d1), pick(np.maximum(prev, 0)), pick(np.maximum(nxt, 0))
+    d2 = np.where(gn >= gp, nxt, prev)
+    g2 = np.where(gn >= gp, gn, gp)
+    with np.errstate(invalid="ignore", over="ignore"):
+        paired = ((m >= 1) & (m <= 2) & (g2 > eps) & (g2 > g1 * PAIR_COS)
+                  & ((m == 1) | (g2 >= top - eps)))
+    k, i = np.nonzero(paired)
+    a1 = (g1[k, i] - g2[k, i] * PAIR_COS) * inv_s2
+    a2 = (g2[k, i] - g1[k, i] * PAIR_COS) * inv_s2
+    r[:, k, i] = 0.0
+    a[d1[k, i], k, i], a[d2[k, i], k, i] = a1, a2
+    r[d1[k, i], k, i], r[d2[k, i], k, i] = a1 / g1[k, i], a2 / g2[k, i]
+    return r, a, paired, np.where(top > eps, g1, 0.0)
+
+
 def reference_step_stencil(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
     p: Params,
@@ -209,15 +255,13 @@ def reference_step_stencil(
     vs = np.where(act, np.maximum(v - (u_new - u), 0.0), 0.0)
     g = np.stack([np.where(opn[d], (u_new - shifted(u_new, dks[d], dis[d])) / hs[d], -np.inf)
                   for d in range(st.count)])
-    top = g.max(axis=0)
-    steep = (g > eps) & (g >= top - eps) & (top > eps) & act
-    r = steep / np.maximum(steep.sum(axis=0), 1)  # r[d]: share of a node toward d
+    r = reference_split(g, eps, st)[0] * act  # r[d]: share of a node toward d
     c = dt * p.beta / dx**2
     flux = np.zeros_like(u)
     speed = np.zeros_like(u)
     higher = np.zeros(u.shape, bool)
     lower = np.zeros(u.shape, bool)
-    for d in range(st.count):
+    for d in st.carriers:
         back = (d + st.half) % st.count
         rise = np.where(opn[d], -g[d], 0.0)  # reduced rise toward d
         up = opn[d] & (rise > eps)
@@ -230,6 +274,6 @@ def reference_step_stencil(
     v_new = np.where(act, v_new + dt * f, 0.0)
     loss = np.where(higher, c * speed * vs, np.where(lower, vs, 0.0))
     to_sink = sum(r[d] * (opn[d] & (shifted(kinds, dks[d], dis[d], ACTIVE) == SINK))
-                  for d in range(st.count))
+                  for d in st.carriers)
     outflow = float((to_sink * loss)[act].sum()) * dx * dx
     return u_new, v_new, outflow

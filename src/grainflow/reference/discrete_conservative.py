@@ -11,7 +11,12 @@ from grainflow.kernels import discrete1d
 from grainflow.kernels.stencil import stencil
 from grainflow.kernels.stencil_templates import LIMITER_SWEEPS
 from grainflow.models.base import TIE_RTOL, Params
-from grainflow.reference.discrete import reference_open, reference_shares, shifted
+from grainflow.reference.discrete import (
+    reference_open,
+    reference_shares,
+    reference_split,
+    shifted,
+)
 
 __all__ = ["reference_deposit_rate", "reference_step", "reference_step_2d"]
 
@@ -89,13 +94,14 @@ def reference_step_2d(
     u_new = u + du
     vs = np.where(act, v - du, 0.0)
     g = reduced_drops(u_new)
-    top = g.max(axis=0)
-    steep = (g > eps) & (g >= top - eps) & (top > eps)
-    r = steep / np.maximum(steep.sum(axis=0), 1)
+    r, a, paired, g1 = reference_split(g, eps, st)
     c = dt * p.beta / dx**2
-    q = np.where(steep, c * r * np.minimum(np.where(steep, g, 0.0), p.alpha * dx) * vs
-                 / np.asarray(hs)[:, None, None],
-                 0.0)
+    cap = p.alpha * dx
+    hh = np.asarray(hs)[:, None, None]
+    with np.errstate(invalid="ignore"):
+        equal = c * r * np.minimum(np.where(r > 0, g, 0.0), cap) * vs / hh
+        split = c * vs * a * np.minimum(1.0, cap / np.where(paired, g1, 1.0)) / hh
+    q = np.where(r > 0, np.where(paired, split, equal), 0.0)
 
     def inflows() -> np.ndarray:  # what arrives at each node along each direction
         return np.stack([shifted(q[(d + st.half) % st.count], dks[d], dis[d])
