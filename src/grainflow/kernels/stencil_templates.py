@@ -59,6 +59,31 @@ __all__ = ["LIMITER_SWEEPS", "TEMPLATES"]
 #: Sweeps of the conservative variant's inflow limiter before a step is declared invalid.
 LIMITER_SWEEPS = 64
 
+#: Where a template has ``#PAIR``: whether a node's matter is split between two carriers
+#: (``pair``), its steepest carrier's drop and bit (``top1``, ``b1``) and the steeper carrier
+#: beside it (``top2``, ``b2``); from the drops ``g{d}`` of the carriers, the largest ``top``,
+#: ``cut = top - eps`` and the number ``steep`` of carriers within ``eps`` of it.
+_PAIR = '''
+            pair = False
+            top1 = 0.0
+            top2 = 0.0
+            b1 = 0
+            b2 = 0
+            if PAIR and steep <= 2:  # the steepest carrier, and the steeper one beside it
+                found = False
+                @t if not found and g{d} > eps and g{d} >= cut:
+                @t     found = True
+                @t     top1 = g{d}
+                @t     b1 = {bit}
+                @t     if g{next} >= g{prev}:
+                @t         top2 = g{next}
+                @t         b2 = {nextbit}
+                @t     else:
+                @t         top2 = g{prev}
+                @t         b2 = {prevbit}
+                pair = top2 > eps and top2 > top1 * PAIR_COS and (steep == 1 or top2 >= cut)
+'''
+
 _CONSERVATIVE = '''
 @njit(cache=True, parallel=True)
 def deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
@@ -124,24 +149,7 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             steep = 0
             @t if g{d} > eps and g{d} >= cut:
             @t     steep += 1
-            pair = False
-            top1 = 0.0
-            top2 = 0.0
-            b1 = 0
-            b2 = 0
-            if PAIR and steep <= 2:  # the steepest carrier, and the steeper one beside it
-                found = False
-                @t if not found and g{d} > eps and g{d} >= cut:
-                @t     found = True
-                @t     top1 = g{d}
-                @t     b1 = {bit}
-                @t     if g{next} >= g{prev}:
-                @t         top2 = g{next}
-                @t         b2 = {nextbit}
-                @t     else:
-                @t         top2 = g{prev}
-                @t         b2 = {prevbit}
-                pair = top2 > eps and top2 > top1 * PAIR_COS and (steep == 1 or top2 >= cut)
+            #PAIR
             base = c * vs[k, i]
             if pair:
                 scale = min(1.0, cap / top1)
@@ -232,24 +240,7 @@ def shares(u, kinds, opn, eps, mask, share):
             @t if g{d} > eps and g{d} >= cut:
             @t     bits |= {bit}
             @t     steep += 1
-            pair = False
-            top1 = 0.0
-            top2 = 0.0
-            b1 = 0
-            b2 = 0
-            if PAIR and steep <= 2:  # the steepest carrier, and the steeper one beside it
-                found = False
-                @t if not found and g{d} > eps and g{d} >= cut:
-                @t     found = True
-                @t     top1 = g{d}
-                @t     b1 = {bit}
-                @t     if g{next} >= g{prev}:
-                @t         top2 = g{next}
-                @t         b2 = {nextbit}
-                @t     else:
-                @t         top2 = g{prev}
-                @t         b2 = {prevbit}
-                pair = top2 > eps and top2 > top1 * PAIR_COS and (steep == 1 or top2 >= cut)
+            #PAIR
             if pair:
                 r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
                 r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
@@ -461,4 +452,5 @@ def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, 
 '''
 
 #: Every template, in the order they are written out.
-TEMPLATES: tuple[str, ...] = (_CONSERVATIVE, _ADVECTIVE, _CHECK)
+TEMPLATES: tuple[str, ...] = tuple(t.replace("            #PAIR\n", _PAIR.lstrip("\n"))
+                                   for t in (_CONSERVATIVE, _ADVECTIVE, _CHECK))
