@@ -50,9 +50,18 @@ Section 8.
 
 Every pass is a loop over rows in parallel; a pass only reads what earlier passes wrote and
 every entry has one writer, so the results do not depend on the threads. No kernel allocates.
+Most passes hand each row to a serial function of its own (``_transport_row``, ...), so that
+numba's parallel transformation works on a loop of one call rather than on the written-out
+stencil: the kernels of 16 directions compile in about two thirds of the time and run as fast
+(docs/performance.md). The conservative update and the check keep their body in the parallel
+loop: there numba tells the compiler that the arrays do not overlap, which a function of its own
+is not told, and as row functions they ran 1.1 and 2.3 times slower.
 """
 
 from __future__ import annotations
+
+import re
+import textwrap
 
 __all__ = ["LIMITER_SWEEPS", "TEMPLATES"]
 
@@ -85,24 +94,31 @@ _PAIR = '''
 '''
 
 _CONSERVATIVE = '''
+@njit(cache=True)
+def _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k):
+    """Row ``k`` of :func:`deposit_rate`."""
+    nx = u.shape[1]
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            u_new[k, i] = u[k, i]
+            vs[k, i] = 0.0
+            continue
+        m = opn[k, i]
+        c = u[k, i]
+        @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+        @max top = g
+        slope = min(top / dx, alpha) if top > eps else 0.0
+        du = gamma * dt * (alpha - slope) * v[k, i]
+        u_new[k, i] = u[k, i] + du
+        vs[k, i] = v[k, i] - du
+
+
 @njit(cache=True, parallel=True)
 def deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
     """(8.1) at a finite rate: gamma*dt*(alpha - s)*v, s = 0 with no lower neighbour."""
-    ny, nx = u.shape
+    ny = u.shape[0]
     for k in prange(ny):
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                u_new[k, i] = u[k, i]
-                vs[k, i] = 0.0
-                continue
-            m = opn[k, i]
-            c = u[k, i]
-            @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            @max top = g
-            slope = min(top / dx, alpha) if top > eps else 0.0
-            du = gamma * dt * (alpha - slope) * v[k, i]
-            u_new[k, i] = u[k, i] + du
-            vs[k, i] = v[k, i] - du
+        _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k)
 
 
 @njit(cache=True, inline="always")
@@ -121,6 +137,74 @@ def _in_out(edges, m, k, i):
     return inflow, out
 
 
+@njit(cache=True)
+def _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, k):
+    """Row ``k`` of the transport of :func:`step_conservative`: the signed flux along every
+    segment its nodes send along."""
+    nx = u_new.shape[1]
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            continue
+        m = opn[k, i]
+        uc = u_new[k, i]
+        @t g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+        @tmax top = g
+        if top <= eps:
+            continue
+        cut = top - eps
+        steep = 0
+        @t if g{d} > eps and g{d} >= cut:
+        @t     steep += 1
+        #PAIR
+        base = c * vs[k, i]
+        if pair:
+            scale = min(1.0, cap / top1)
+            a1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 * scale
+            a2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 * scale
+            @t if {bit} == b1:
+            @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * a1 * {invh})
+            @t elif {bit} == b2:
+            @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * a2 * {invh})
+            continue
+        base = base / steep
+        @t if g{d} > eps and g{d} >= cut:
+        @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) * {invh})
+
+
+@njit(cache=True)
+def _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, k):
+    """Row ``k`` of a sweep of the inflow limiter: the factors of its nodes in ``v_new``; how
+    many are below 1."""
+    nx = u_new.shape[1]
+    row_bad = 0
+    for i in range(nx):
+        v_new[k, i] = 1.0
+        if kinds[k, i] != ACTIVE:
+            continue
+        inflow, out = _in_out(edges, opn[k, i], k, i)
+        if inflow <= 0.0:
+            continue
+        after = u_new[k, i] + vs[k, i] - out + inflow
+        if after > bound + slack:
+            v_new[k, i] = max(0.0, (bound - after + inflow) / inflow)
+            row_bad += 1
+    return row_bad
+
+
+@njit(cache=True)
+def _scale_row(v_new, opn, edges, k):
+    """Row ``k`` of a sweep of the inflow limiter: its nodes' inflows scaled by their factors."""
+    nx = v_new.shape[1]
+    for i in range(nx):
+        t = v_new[k, i]
+        if t < 1.0:
+            m = opn[k, i]
+            @f if m & {bit} and edges[{e}, k, i] < 0.0:
+            @f     edges[{e}, k, i] *= t
+            @f if m & {backbit} and edges[{e}, k - {dk}, i - {di}] > 0.0:
+            @f     edges[{e}, k - {dk}, i - {di}] *= t
+
+
 @njit(cache=True, parallel=True)
 def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_new, v_new,
                       vs, edges, row_out):
@@ -136,64 +220,19 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             for i in range(nx):
                 edges[e, k, i] = 0.0
     for k in prange(ny):
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                continue
-            m = opn[k, i]
-            uc = u_new[k, i]
-            @t g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            @tmax top = g
-            if top <= eps:
-                continue
-            cut = top - eps
-            steep = 0
-            @t if g{d} > eps and g{d} >= cut:
-            @t     steep += 1
-            #PAIR
-            base = c * vs[k, i]
-            if pair:
-                scale = min(1.0, cap / top1)
-                a1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 * scale
-                a2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 * scale
-                @t if {bit} == b1:
-                @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * a1 * {invh})
-                @t elif {bit} == b2:
-                @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * a2 * {invh})
-                continue
-            base = base / steep
-            @t if g{d} > eps and g{d} >= cut:
-            @t     edges[{edge}, k + {ek}, i + {ei}] = {sign}(base * min(g{d}, cap) * {invh})
+        _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, k)
     if bound < np.inf:
         slack = 1e-14 * bound
         settled = False
         for _sweep in range(LIMITER_SWEEPS):
             bad = 0
             for k in prange(ny):
-                row_bad = 0
-                for i in range(nx):
-                    v_new[k, i] = 1.0
-                    if kinds[k, i] != ACTIVE:
-                        continue
-                    inflow, out = _in_out(edges, opn[k, i], k, i)
-                    if inflow <= 0.0:
-                        continue
-                    after = u_new[k, i] + vs[k, i] - out + inflow
-                    if after > bound + slack:
-                        v_new[k, i] = max(0.0, (bound - after + inflow) / inflow)
-                        row_bad += 1
-                bad += row_bad
+                bad += _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, k)
             if bad == 0:
                 settled = True
                 break
             for k in prange(ny):
-                for i in range(nx):
-                    t = v_new[k, i]
-                    if t < 1.0:
-                        m = opn[k, i]
-                        @f if m & {bit} and edges[{e}, k, i] < 0.0:
-                        @f     edges[{e}, k, i] *= t
-                        @f if m & {backbit} and edges[{e}, k - {dk}, i - {di}] > 0.0:
-                        @f     edges[{e}, k - {dk}, i - {di}] *= t
+                _scale_row(v_new, opn, edges, k)
         if not settled:
             return -1.0
     for k in prange(ny):
@@ -216,161 +255,190 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
 
 
 _ADVECTIVE = '''
+@njit(cache=True)
+def _shares_row(u, kinds, opn, eps, mask, share, k):
+    """Row ``k`` of :func:`shares`."""
+    nx = u.shape[1]
+    for i in range(nx):
+        mask[k, i] = 0
+        share[0, k, i] = 0.0
+        share[1, k, i] = 0.0
+        if kinds[k, i] != ACTIVE:
+            continue
+        m = opn[k, i]
+        c = u[k, i]
+        @t g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+        @tmax top = g
+        if top <= eps:
+            continue
+        cut = top - eps
+        bits = 0
+        steep = 0
+        @t if g{d} > eps and g{d} >= cut:
+        @t     bits |= {bit}
+        @t     steep += 1
+        #PAIR
+        if pair:
+            r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
+            r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
+            mask[k, i] = b1 | b2
+            share[0, k, i] = r1 if b1 < b2 else r2
+            share[1, k, i] = r2 if b1 < b2 else r1
+            continue
+        mask[k, i] = bits
+        share[0, k, i] = 1.0 / steep
+        share[1, k, i] = 1.0 / steep
+
+
 @njit(cache=True, parallel=True)
 def shares(u, kinds, opn, eps, mask, share):
     """Splitting coefficients: the bits of the directions a node sends to, and the share toward
     the lower (``share[0]``) and the higher (``share[1]``) of two."""
-    ny, nx = u.shape
+    ny = u.shape[0]
     for k in prange(ny):
-        for i in range(nx):
-            mask[k, i] = 0
-            share[0, k, i] = 0.0
-            share[1, k, i] = 0.0
-            if kinds[k, i] != ACTIVE:
-                continue
-            m = opn[k, i]
-            c = u[k, i]
-            @t g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            @tmax top = g
-            if top <= eps:
-                continue
-            cut = top - eps
-            bits = 0
-            steep = 0
-            @t if g{d} > eps and g{d} >= cut:
-            @t     bits |= {bit}
-            @t     steep += 1
-            #PAIR
-            if pair:
-                r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
-                r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
-                mask[k, i] = b1 | b2
-                share[0, k, i] = r1 if b1 < b2 else r2
-                share[1, k, i] = r2 if b1 < b2 else r1
-                continue
-            mask[k, i] = bits
-            share[0, k, i] = 1.0 / steep
-            share[1, k, i] = 1.0 / steep
+        _shares_row(u, kinds, opn, eps, mask, share, k)
+
+
+@njit(cache=True)
+def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k):
+    """Row ``k`` of :func:`deposit`."""
+    nx = u.shape[1]
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            u_new[k, i] = u[k, i]
+            vs[k, i] = 0.0
+            continue
+        m = opn[k, i]
+        c = u[k, i]
+        @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+        @max top = g
+        vi = v[k, i]
+        if top > eps:
+            slope = min(top / dx, alpha)
+            du = gamma * dt * (alpha - slope) * vi
+        else:  # the lowest ceiling min_d (u_d + alpha*h_d*dx), only where it is needed
+            ceiling = np.inf
+            @d if m & {bit}:
+            @d     ceiling = min(ceiling, u[k + {dk}, i + {di}] + alpha * {h} * dx)
+            du = min(vi, max(ceiling - c, 0.0))
+        u_new[k, i] = c + du
+        vs[k, i] = max(vi - (u_new[k, i] - c), 0.0)  # no -ulp(u) left by round-off
 
 
 @njit(cache=True, parallel=True)
 def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
     """(8.1) with the full conversion of a flat node or cavity capped at the critical angle."""
-    ny, nx = u.shape
+    ny = u.shape[0]
     for k in prange(ny):
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                u_new[k, i] = u[k, i]
-                vs[k, i] = 0.0
-                continue
-            m = opn[k, i]
-            c = u[k, i]
-            @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-            @max top = g
-            vi = v[k, i]
-            if top > eps:
-                slope = min(top / dx, alpha)
-                du = gamma * dt * (alpha - slope) * vi
-            else:  # the lowest ceiling min_d (u_d + alpha*h_d*dx), only where it is needed
-                ceiling = np.inf
-                @d if m & {bit}:
-                @d     ceiling = min(ceiling, u[k + {dk}, i + {di}] + alpha * {h} * dx)
-                du = min(vi, max(ceiling - c, 0.0))
-            u_new[k, i] = c + du
-            vs[k, i] = max(vi - (u_new[k, i] - c), 0.0)  # no -ulp(u) left by round-off
+        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k)
+
+
+@njit(cache=True)
+def _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k):
+    """Row ``k`` of the transport (8.2) of :func:`step_paper`; what it lets go into a sink."""
+    nx = u_new.shape[1]
+    out_row = 0.0
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            v_new[k, i] = 0.0
+            continue
+        m = opn[k, i]
+        uc = u_new[k, i]
+        vc = vs[k, i]
+        higher = False
+        lower = False
+        flux = 0.0
+        speed = 0.0
+        @t if m & {bit}:
+        @t     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
+        @t     if g > eps:
+        @t         higher = True
+        @t         kk, ii = k + {dk}, i + {di}
+        @t         mk = mask[kk, ii]
+        @t         r_in = 0.0
+        @t         if mk & {backbit}:
+        @t             r_in = share[0 if (mk & {belowback}) == 0 else 1, kk, ii]
+        @t         r_in *= g * {invh}
+        @t         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
+        @t         speed += r_in
+        @t     elif g < -eps:
+        @t         lower = True
+        if not higher:
+            res = 0.0 if lower else vc
+            loss = vc - res
+        else:
+            res = vc + c * flux
+            loss = c * speed * vc
+        v_new[k, i] = res + dt * f[k, i]
+        if m >> SINK_SHIFT:  # a neighbour is a sink
+            r = 0.0
+            mk = mask[k, i]
+            @t if m & {sinkbit} and mk & {bit}:
+            @t     r += share[0 if (mk & {below}) == 0 else 1, k, i]
+            out_row += r * loss
+    return out_row
 
 
 @njit(cache=True, parallel=True)
 def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs, row_out,
                mask, share):
     """One step of (8.1)-(8.2), advective form; returns the outflow."""
-    ny, nx = u.shape
+    ny = u.shape[0]
     eps = TIE_RTOL * alpha * dx
     deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs)
     shares(u_new, kinds, opn, eps, mask, share)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
-        out_row = 0.0
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                v_new[k, i] = 0.0
-                continue
-            m = opn[k, i]
-            uc = u_new[k, i]
-            vc = vs[k, i]
-            higher = False
-            lower = False
-            flux = 0.0
-            speed = 0.0
-            @t if m & {bit}:
-            @t     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
-            @t     if g > eps:
-            @t         higher = True
-            @t         kk, ii = k + {dk}, i + {di}
-            @t         mk = mask[kk, ii]
-            @t         r_in = 0.0
-            @t         if mk & {backbit}:
-            @t             r_in = share[0 if (mk & {belowback}) == 0 else 1, kk, ii]
-            @t         r_in *= g * {invh}
-            @t         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
-            @t         speed += r_in
-            @t     elif g < -eps:
-            @t         lower = True
-            if not higher:
-                res = 0.0 if lower else vc
-                loss = vc - res
-            else:
-                res = vc + c * flux
-                loss = c * speed * vc
-            v_new[k, i] = res + dt * f[k, i]
-            if m >> SINK_SHIFT:  # a neighbour is a sink
-                r = 0.0
-                mk = mask[k, i]
-                @t if m & {sinkbit} and mk & {bit}:
-                @t     r += share[0 if (mk & {below}) == 0 else 1, k, i]
-                out_row += r * loss
-        row_out[k] = out_row
+        row_out[k] = _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k)
     total = 0.0
     for k in range(ny):
         total += row_out[k]
     return total * dx * dx
 
 
+@njit(cache=True)
+def _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b, share_b, k):
+    """Row ``k`` of :func:`rate_paper`: its largest rate."""
+    nx = ua.shape[1]
+    top = 0.0
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            continue
+        m = opn[k, i]
+        moving = v[k, i] > 0.0
+        s = 0.0
+        @t if m & {bit}:
+        @t     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
+        @t     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
+        @t     g = max(ga, gb)
+        @t     if g > eps:
+        @t         kk, ii = k + {dk}, i + {di}
+        @t         ma = mask_a[kk, ii]
+        @t         mb = mask_b[kk, ii]
+        @t         ra = 0.0
+        @t         rb = 0.0
+        @t         if ma & {backbit}:
+        @t             ra = share_a[0 if (ma & {belowback}) == 0 else 1, kk, ii]
+        @t         if mb & {backbit}:
+        @t             rb = share_b[0 if (mb & {belowback}) == 0 else 1, kk, ii]
+        @t         s += max(ra, rb) * min(g, alpha * dx) * {invh}
+        @t         moving = moving or v[k + {dk}, i + {di}] > 0.0
+        if moving:
+            top = max(top, s)
+    return top
+
+
 @njit(cache=True, parallel=True)
 def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, share_b):
     """Largest sum_d r_d*min(rise_d, alpha*h_d*dx)/h_d**2 over the nodes where matter rolls,
     on the two estimates of the new standing layer."""
-    ny, nx = ua.shape
+    ny = ua.shape[0]
     eps = TIE_RTOL * alpha * dx
     shares(ua, kinds, opn, eps, mask_a, share_a)
     shares(ub, kinds, opn, eps, mask_b, share_b)
     for k in prange(ny):
-        top = 0.0
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                continue
-            m = opn[k, i]
-            moving = v[k, i] > 0.0
-            s = 0.0
-            @t if m & {bit}:
-            @t     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
-            @t     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
-            @t     g = max(ga, gb)
-            @t     if g > eps:
-            @t         kk, ii = k + {dk}, i + {di}
-            @t         ma = mask_a[kk, ii]
-            @t         mb = mask_b[kk, ii]
-            @t         ra = 0.0
-            @t         rb = 0.0
-            @t         if ma & {backbit}:
-            @t             ra = share_a[0 if (ma & {belowback}) == 0 else 1, kk, ii]
-            @t         if mb & {backbit}:
-            @t             rb = share_b[0 if (mb & {belowback}) == 0 else 1, kk, ii]
-            @t         s += max(ra, rb) * min(g, alpha * dx) * {invh}
-            @t         moving = moving or v[k + {dk}, i + {di}] > 0.0
-            if moving:
-                top = max(top, s)
-        rows[k] = top
+        rows[k] = _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b,
+                            share_b, k)
     return rows.max() if ny else 0.0
 '''
 
@@ -452,5 +520,7 @@ def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, 
 '''
 
 #: Every template, in the order they are written out.
-TEMPLATES: tuple[str, ...] = tuple(t.replace("            #PAIR\n", _PAIR.lstrip("\n"))
-                                   for t in (_CONSERVATIVE, _ADVECTIVE, _CHECK))
+TEMPLATES: tuple[str, ...] = tuple(
+    re.sub(r"^( *)#PAIR\n", lambda m: textwrap.indent(textwrap.dedent(_PAIR.lstrip("\n")), m[1]),
+           t, flags=re.MULTILINE)
+    for t in (_CONSERVATIVE, _ADVECTIVE, _CHECK))
