@@ -218,6 +218,40 @@ def test_compiling_is_announced_only_when_it_takes_long() -> None:
     assert quick == []
 
 
+def test_warm_up_compiles_the_check_beside_and_leaves_no_process(monkeypatch) -> None:
+    import subprocess
+
+    from grainflow import warmup
+
+    started: list[subprocess.Popen[bytes]] = []
+    real = subprocess.Popen
+
+    def spy(*args: object, **kwargs: object) -> subprocess.Popen[bytes]:
+        proc = real(*args, **kwargs)  # type: ignore[call-overload]
+        started.append(proc)
+        return proc
+
+    monkeypatch.setattr(warmup.subprocess, "Popen", spy)
+    monkeypatch.setattr("grainflow.threads.available_cores", lambda: 2)
+    warmup.warm(warmup.tiny("discrete", 1), beside=0.0)  # 1-D: never a second process
+    assert started == []
+    warmup.warm(warmup.tiny("discrete-conservative", 2, "none", 8), beside=0.0)
+    assert len(started) == 1
+    assert started[0].args[1:3] == ["-m", "grainflow.warmup"]
+    assert started[0].returncode is not None  # it finished, or was stopped, with the warm-up
+    warmup.warm(warmup.tiny("discrete-conservative", 2, "none", 8), beside=None)
+    assert len(started) == 1
+
+
+def test_the_second_process_of_a_warm_up_compiles_the_check() -> None:
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "grainflow.warmup", "discrete", "2", "fixed",
+                           "16"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+
+
 def test_warm_up_runs_the_scenarios_model_on_a_tiny_table() -> None:
     from grainflow.scenarios import Scenario
     from grainflow.warmup import tiny, warm

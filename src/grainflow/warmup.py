@@ -5,17 +5,31 @@ numba compiles a kernel the first time it is called and keeps it in the per-user
 copy of a scenario — the same model, dimension, stencil and kind of source — so that exactly the
 kernels a run of it needs are compiled (or loaded) before the run starts; :func:`warm_all` does
 it for every model, which is what ``grainflow compile`` runs.
+
+On a 2-D table, with a second core, a warm-up still running after :data:`BESIDE_AFTER` seconds
+(it is compiling, not loading) starts a second process that compiles the check of the steps
+(:func:`compile_check`) while this one compiles the step: the check is a third of the
+compile time of the 16-direction ``cone`` (26.7 s in one process, 19.2 s with the second;
+docs/performance.md). The run then loads the check from the cache; if it gets there first it
+compiles the check itself, and the second process is stopped when the warm-up ends.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["announcing", "tiny", "warm", "warm_all"]
+__all__ = ["BESIDE_AFTER", "announcing", "compile_check", "tiny", "warm", "warm_all"]
+
+#: Seconds after which a 2-D warm-up that is still running compiles its check in a second
+#: process (loading the compiled kernels of ``cone`` from the cache takes about 1 s).
+BESIDE_AFTER = 2.0
 
 
 def tiny(model: str, ndim: int, source: str = "none", directions: int | None = None) -> Any:
@@ -47,15 +61,76 @@ def _source_kind(scenario: Any) -> str:
     return "timed" if src.time_dependent else "fixed"
 
 
-def warm(scenario: Any) -> float:
-    """Compile (or load) the kernels a run of ``scenario`` needs; return the seconds it took."""
+def compile_check(model: str, ndim: int, source: str = "none",
+                  directions: int | None = None) -> None:
+    """Compile (or load) the check of the steps of :func:`tiny`'s scenario, and nothing else:
+    the same kernel, with the same argument types, as a run of it calls."""
+    import numpy as np
+
+    from grainflow.run.simulation import prepare
+    from grainflow.run.stepping import step_check
+
+    scenario = tiny(model, ndim, source, directions)
+    instance, state, _ = prepare(scenario)
+    check = step_check(instance, state, scenario.source(), scenario.grid)
+    u, v = state.u, state.v
+    check.check(u, v, u.copy(), v.copy(), scenario.grid.dx, scenario.params.alpha,
+                state.max_bound, check.tol, check.enforce, np.zeros(8))
+
+
+@contextmanager
+def _check_beside(case: tuple[str, int, str, int | None], after: float) -> Iterator[None]:
+    """Run :func:`compile_check` of ``case`` in a second process if the block still runs after
+    ``after`` seconds and a second core is there; stop that process when the block ends."""
+    from grainflow.threads import available_cores
+
+    if case[1] != 2 or available_cores() < 2:
+        yield
+        return
+    done = threading.Event()
+    helper: list[subprocess.Popen[bytes]] = []
+
+    def start() -> None:
+        if done.wait(after):
+            return
+        model, ndim, source, directions = case
+        helper.append(subprocess.Popen(
+            [sys.executable, "-m", "grainflow.warmup", model, str(ndim), source,
+             str(directions or 0)],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            env=os.environ.copy()))
+
+    timer = threading.Thread(target=start, daemon=True)
+    timer.start()
+    try:
+        yield
+    finally:
+        done.set()
+        timer.join()
+        for proc in helper:
+            if proc.poll() is None:  # the run compiled the check itself: no longer needed
+                proc.terminate()
+            proc.wait()
+
+
+def warm(scenario: Any, beside: float | None = BESIDE_AFTER) -> float:
+    """Compile (or load) the kernels a run of ``scenario`` needs; return the seconds it took.
+
+    ``beside``: the seconds after which a 2-D warm-up still running compiles its check in a
+    second process (``None``: never).
+    """
     from grainflow.run.simulation import simulate
 
     start = time.perf_counter()
     ndim = int(scenario.grid.ndim)
     directions = scenario.params.directions if ndim == 2 and \
         scenario.params.directions != 4 else None
-    simulate(tiny(scenario.model, ndim, _source_kind(scenario), directions))
+    case = (scenario.model, ndim, _source_kind(scenario), directions)
+    if beside is None:
+        simulate(tiny(*case))
+    else:
+        with _check_beside(case, beside):
+            simulate(tiny(*case))
     return time.perf_counter() - start
 
 
@@ -111,3 +186,8 @@ def announcing(say: Callable[[str], None], after: float = 2.0) -> Iterator[None]
         timer.join()
         if said.is_set():
             say(f"compiled in {time.perf_counter() - start:.1f} s; later runs load them")
+
+
+if __name__ == "__main__":  # the second process of a warm-up: MODEL NDIM SOURCE DIRECTIONS
+    _model, _ndim, _source, _directions = sys.argv[1:5]
+    compile_check(_model, int(_ndim), _source, int(_directions) or None)

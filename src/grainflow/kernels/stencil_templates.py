@@ -118,7 +118,7 @@ def deposit_rate(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
     """(8.1) at a finite rate: gamma*dt*(alpha - s)*v, s = 0 with no lower neighbour."""
     ny = u.shape[0]
     for k in prange(ny):
-        _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k)
+        _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, np.int64(k))
 
 
 @njit(cache=True, inline="always")
@@ -220,19 +220,19 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             for i in range(nx):
                 edges[e, k, i] = 0.0
     for k in prange(ny):
-        _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, k)
+        _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, np.int64(k))
     if bound < np.inf:
         slack = 1e-14 * bound
         settled = False
         for _sweep in range(LIMITER_SWEEPS):
             bad = 0
             for k in prange(ny):
-                bad += _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, k)
+                bad += _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, np.int64(k))
             if bad == 0:
                 settled = True
                 break
             for k in prange(ny):
-                _scale_row(v_new, opn, edges, k)
+                _scale_row(v_new, opn, edges, np.int64(k))
         if not settled:
             return -1.0
     for k in prange(ny):
@@ -296,7 +296,7 @@ def shares(u, kinds, opn, eps, mask, share):
     the lower (``share[0]``) and the higher (``share[1]``) of two."""
     ny = u.shape[0]
     for k in prange(ny):
-        _shares_row(u, kinds, opn, eps, mask, share, k)
+        _shares_row(u, kinds, opn, eps, mask, share, np.int64(k))
 
 
 @njit(cache=True)
@@ -330,7 +330,7 @@ def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
     """(8.1) with the full conversion of a flat node or cavity capped at the critical angle."""
     ny = u.shape[0]
     for k in prange(ny):
-        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k)
+        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, np.int64(k))
 
 
 @njit(cache=True)
@@ -389,7 +389,8 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
     shares(u_new, kinds, opn, eps, mask, share)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
-        row_out[k] = _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k)
+        row_out[k] = _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new,
+                                np.int64(k))
     total = 0.0
     for k in range(ny):
         total += row_out[k]
@@ -438,7 +439,7 @@ def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, 
     shares(ub, kinds, opn, eps, mask_b, share_b)
     for k in prange(ny):
         rows[k] = _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b,
-                            share_b, k)
+                            share_b, np.int64(k))
     return rows.max() if ny else 0.0
 '''
 
