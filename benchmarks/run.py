@@ -254,7 +254,7 @@ def section_startup(args: argparse.Namespace) -> list[Row]:
         second = math.inf
         for _ in range(max(args.repeats, 3)):
             t = time.perf_counter()
-            subprocess.run(run, capture_output=True, check=True, env=env)
+            subprocess.run([*run, "--overwrite"], capture_output=True, check=True, env=env)
             second = min(second, time.perf_counter() - t)
         rows.append(row("startup", "grainflow run pile, second run", "200", seconds=second,
                         note="target < 2 s: " + ("met" if second < 2.0 else "MISSED")))
