@@ -79,6 +79,25 @@ def compile_check(model: str, ndim: int, source: str = "none",
 
 
 @contextmanager
+def _after(seconds: float, action: Callable[[], None]) -> Iterator[None]:
+    """Call ``action`` (in a thread) if the block is still running after ``seconds``; when the
+    block ends, wait until the action, if it began, has returned."""
+    done = threading.Event()
+
+    def wait() -> None:
+        if not done.wait(seconds):
+            action()
+
+    timer = threading.Thread(target=wait, daemon=True)
+    timer.start()
+    try:
+        yield
+    finally:
+        done.set()
+        timer.join()
+
+
+@contextmanager
 def _check_beside(case: tuple[str, int, str, int | None], after: float) -> Iterator[None]:
     """Run :func:`compile_check` of ``case`` in a second process if the block still runs after
     ``after`` seconds and a second core is there; stop that process when the block ends."""
@@ -87,12 +106,9 @@ def _check_beside(case: tuple[str, int, str, int | None], after: float) -> Itera
     if case[1] != 2 or available_cores() < 2:
         yield
         return
-    done = threading.Event()
     helper: list[subprocess.Popen[bytes]] = []
 
     def start() -> None:
-        if done.wait(after):
-            return
         model, ndim, source, directions = case
         helper.append(subprocess.Popen(
             [sys.executable, "-m", "grainflow.warmup", model, str(ndim), source,
@@ -100,13 +116,10 @@ def _check_beside(case: tuple[str, int, str, int | None], after: float) -> Itera
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             env=os.environ.copy()))
 
-    timer = threading.Thread(target=start, daemon=True)
-    timer.start()
     try:
-        yield
+        with _after(after, start):
+            yield
     finally:
-        done.set()
-        timer.join()
         for proc in helper:
             if proc.poll() is None:  # the run compiled the check itself: no longer needed
                 proc.terminate()
@@ -168,22 +181,17 @@ def warm_all(every_stencil: bool = False,
 def announcing(say: Callable[[str], None], after: float = 2.0) -> Iterator[None]:
     """Say ``compiling kernels (once per machine)`` if the block is still running after
     ``after`` seconds, and how long it took when it ends; say nothing if it was quick."""
-    done = threading.Event()
     said = threading.Event()
     start = time.perf_counter()
 
     def notice() -> None:
-        if not done.wait(after):
-            said.set()
-            say("compiling kernels (once per machine) ...")
+        said.set()
+        say("compiling kernels (once per machine) ...")
 
-    timer = threading.Thread(target=notice, daemon=True)
-    timer.start()
     try:
-        yield
+        with _after(after, notice):
+            yield
     finally:
-        done.set()
-        timer.join()
         if said.is_set():
             say(f"compiled in {time.perf_counter() - start:.1f} s; later runs load them")
 

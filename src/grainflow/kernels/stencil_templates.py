@@ -93,12 +93,11 @@ _PAIR = '''
                 pair = top2 > eps and top2 > top1 * PAIR_COS and (steep == 1 or top2 >= cut)
 '''
 
-_CONSERVATIVE = '''
-@njit(cache=True)
-def _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k):
-    """Row ``k`` of :func:`deposit_rate`."""
-    nx = u.shape[1]
-    for i in range(nx):
+#: Where a template has ``#STEEPEST`` (in a loop over the nodes ``i`` of row ``k``): a node
+#: that is not active keeps its ``u`` and rolls nothing; an active one has its open directions
+#: ``m``, its ``c = u``, the reduced drops ``g{d}`` toward every open neighbour and the largest
+#: ``top``.
+_STEEPEST = '''
         if kinds[k, i] != ACTIVE:
             u_new[k, i] = u[k, i]
             vs[k, i] = 0.0
@@ -107,6 +106,34 @@ def _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k)
         c = u[k, i]
         @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
         @max top = g
+'''
+
+#: Where a template has ``#CARRIERS`` (in a loop over the nodes ``i`` of row ``k`` of ``u``): an
+#: active node that has a lower carrier, its open directions ``m``, its ``c = u``, the reduced
+#: drops ``g{d}`` toward its open carriers, the largest ``top``, ``cut = top - eps`` and the
+#: number ``steep`` of carriers within ``eps`` of it; any other node is skipped.
+_CARRIERS = '''
+        if kinds[k, i] != ACTIVE:
+            continue
+        m = opn[k, i]
+        c = u[k, i]
+        @t g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+        @tmax top = g
+        if top <= eps:
+            continue
+        cut = top - eps
+        steep = 0
+        @t if g{d} > eps and g{d} >= cut:
+        @t     steep += 1
+'''
+
+_CONSERVATIVE = '''
+@njit(cache=True)
+def _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k):
+    """Row ``k`` of :func:`deposit_rate`."""
+    nx = u.shape[1]
+    for i in range(nx):
+        #STEEPEST
         slope = min(top / dx, alpha) if top > eps else 0.0
         du = gamma * dt * (alpha - slope) * v[k, i]
         u_new[k, i] = u[k, i] + du
@@ -138,25 +165,14 @@ def _in_out(edges, m, k, i):
 
 
 @njit(cache=True)
-def _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, k):
+def _transport_row(u, vs, kinds, opn, eps, rate, cap, edges, k):
     """Row ``k`` of the transport of :func:`step_conservative`: the signed flux along every
     segment its nodes send along."""
-    nx = u_new.shape[1]
+    nx = u.shape[1]
     for i in range(nx):
-        if kinds[k, i] != ACTIVE:
-            continue
-        m = opn[k, i]
-        uc = u_new[k, i]
-        @t g{d} = (uc - u_new[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-        @tmax top = g
-        if top <= eps:
-            continue
-        cut = top - eps
-        steep = 0
-        @t if g{d} > eps and g{d} >= cut:
-        @t     steep += 1
+        #CARRIERS
         #PAIR
-        base = c * vs[k, i]
+        base = rate * vs[k, i]
         if pair:
             scale = min(1.0, cap / top1)
             a1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 * scale
@@ -263,20 +279,7 @@ def _shares_row(u, kinds, opn, eps, mask, share, k):
         mask[k, i] = 0
         share[0, k, i] = 0.0
         share[1, k, i] = 0.0
-        if kinds[k, i] != ACTIVE:
-            continue
-        m = opn[k, i]
-        c = u[k, i]
-        @t g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-        @tmax top = g
-        if top <= eps:
-            continue
-        cut = top - eps
-        bits = 0
-        steep = 0
-        @t if g{d} > eps and g{d} >= cut:
-        @t     bits |= {bit}
-        @t     steep += 1
+        #CARRIERS
         #PAIR
         if pair:
             r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
@@ -285,6 +288,9 @@ def _shares_row(u, kinds, opn, eps, mask, share, k):
             share[0, k, i] = r1 if b1 < b2 else r2
             share[1, k, i] = r2 if b1 < b2 else r1
             continue
+        bits = 0
+        @t if g{d} > eps and g{d} >= cut:
+        @t     bits |= {bit}
         mask[k, i] = bits
         share[0, k, i] = 1.0 / steep
         share[1, k, i] = 1.0 / steep
@@ -304,14 +310,7 @@ def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k):
     """Row ``k`` of :func:`deposit`."""
     nx = u.shape[1]
     for i in range(nx):
-        if kinds[k, i] != ACTIVE:
-            u_new[k, i] = u[k, i]
-            vs[k, i] = 0.0
-            continue
-        m = opn[k, i]
-        c = u[k, i]
-        @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
-        @max top = g
+        #STEEPEST
         vi = v[k, i]
         if top > eps:
             slope = min(top / dx, alpha)
@@ -520,8 +519,14 @@ def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, 
     return code
 '''
 
+_SNIPPETS = {"PAIR": _PAIR, "STEEPEST": _STEEPEST, "CARRIERS": _CARRIERS}
+
+
+def _fill(template: str) -> str:
+    """``template`` with each ``#NAME`` line replaced by its snippet, at the line's indent."""
+    return re.sub(r"^( *)#([A-Z]+)\n", lambda m: textwrap.indent(
+        textwrap.dedent(_SNIPPETS[m[2]].lstrip("\n")), m[1]), template, flags=re.MULTILINE)
+
+
 #: Every template, in the order they are written out.
-TEMPLATES: tuple[str, ...] = tuple(
-    re.sub(r"^( *)#PAIR\n", lambda m: textwrap.indent(textwrap.dedent(_PAIR.lstrip("\n")), m[1]),
-           t, flags=re.MULTILINE)
-    for t in (_CONSERVATIVE, _ADVECTIVE, _CHECK))
+TEMPLATES: tuple[str, ...] = tuple(_fill(t) for t in (_CONSERVATIVE, _ADVECTIVE, _CHECK))
