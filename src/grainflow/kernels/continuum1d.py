@@ -157,7 +157,7 @@ def _tendency(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dx: float
     return edge_outflow(model, u, v, dx, coef)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fused_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray,
               cu: np.ndarray, cv: np.ndarray, f: np.ndarray, dx: float, alpha: float, coef: float,
               gamma: float, u_out: np.ndarray, v_out: np.ndarray) -> float:
@@ -165,8 +165,10 @@ def fused_stage(model: int, a: float, b: float, dt: float, u0: np.ndarray, v0: n
 
     The same arithmetic as :func:`_tendency` followed by
     :func:`grainflow.kernels.stages.ssp_stage`, in one pass; ``u_out``, ``v_out`` must not be
-    ``cu``, ``cv``. Returns the outflow rate of ``y``. Called with a constant ``model`` (see
-    :func:`_tendency`).
+    ``cu``, ``cv``. Returns the outflow rate of ``y``. Inlined where it is called, so that
+    ``model`` is a constant of the caller (see :func:`_tendency`): compiled as a function of
+    its own, it ran slower inside the compiled loop than alone, and a 1-D ``hk`` step took
+    8.9 µs instead of 5.7 (``benchmarks/breakdown.py --line``).
     """
     n = cu.shape[0] - 1
     inv = 1.0 / dx
