@@ -9,7 +9,7 @@ it for every model, which is what ``grainflow compile`` runs.
 On a 2-D table, with a second core, a warm-up still running after :data:`BESIDE_AFTER` seconds
 (it is compiling, not loading) starts a second process that compiles the check of the steps
 (:func:`compile_check`) while this one compiles the step: the check is a third of the
-compile time of the 16-direction ``cone`` (26.7 s in one process, 19.2 s with the second;
+compile time of the 16-direction ``cone`` (22.9 s in one process, 15.5 s with the second;
 docs/performance.md). The run then loads the check from the cache; if it gets there first it
 compiles the check itself, and the second process is stopped when the warm-up ends.
 """
