@@ -89,11 +89,11 @@ def one_model(model: str, n: int, steps: int, case: Any, c_ms: float) -> None:
     kinds = np.ascontiguousarray(m.grid.kinds)
     parts: dict[str, float] = {}
     if model == "discrete":
-        _, vs, ua, ub, rows, mask = ws
+        _, vs, ua, ub, rows, mask, span = ws
         eps = 1e-9 * dx
         parts["step + check, fused (8.1)-(8.2), Section 5"] = best_ms(
             lambda: discrete2d.step_paper_checked(
-                u, v, f, kinds, dt, dx, 1.0, 1.0, 1.0, un, vn, vs, rows, mask,
+                u, v, f, kinds, dt, dx, 1.0, 1.0, 1.0, un, vn, vs, rows, mask, span,
                 case.max_bound, case.tol, 7, info))
         parts["step rate: the two estimates of (8.1)"] = best_ms(
             lambda: rates.estimates_2d(u, v, kinds, dt, dx, 1.0, 1.0, eps, ua, ub))

@@ -57,11 +57,12 @@ def _part(case: Any, model: Any, d: int, part: str) -> Any:
                                   case.max_bound, case.tol, case.enforce, case.info)
     if part == "deposit" and d == 4:
         return lambda: discrete2d.deposit(case.u, case.v, model._kinds, case.dt, dx, p.alpha,
-                                          p.gamma, eps, case.un, model._vs)
+                                          p.gamma, eps, case.un, model._vs, model._span)
     if part == "deposit":
         return lambda: model.kernels.deposit(case.u, case.v, model._kinds,
                                              model.open_directions, case.dt, dx, p.alpha,
-                                             p.gamma, eps, case.un, model._vs)
+                                             p.gamma, eps, case.un, model._vs,
+                                             model._scratch[8])
     if part == "shares" and d == 4:
         return lambda: discrete2d.share_masks(case.un, model._kinds, eps, model._mask)
     if part == "shares":

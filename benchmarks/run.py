@@ -27,9 +27,9 @@ Sections:
              count; memory; time per cell-update across sizes.
 ``whole``    ``simulate()`` end to end on a 1024^2 pile (one thread and more): both discrete
              variants with 4 and 16 directions, ``hk`` and ``modified``, each with two saved
-             frames written to netCDF, interleaved with the fused C loop (the 4-direction
-             step); the 1-D models on N = 1024, and ``hk`` with a source that depends on
-             ``t``; the whole-run targets.
+             frames written to netCDF, interleaved with the fused C loops of the 4- and the
+             16-direction step (``c_reference/step2d_16.c``); the 1-D models on N = 1024,
+             and ``hk`` with a source that depends on ``t``; the whole-run targets.
 ``hk``       the 1-D Hadeler-Kuttler model at N = 1024 against the same scheme as a py-pde
              custom numba PDE (``pypde_hk.py``).
 
@@ -513,37 +513,46 @@ def section_steps(args: argparse.Namespace) -> list[Row]:
 
 
 def c_loops(case: KernelCase, threads: list[int], cflags: str,
-            variants: dict[str, Callable[[int], Any]], meta: dict[str, dict[str, Any]]) -> None:
+            variants: dict[str, Callable[[int], Any]], meta: dict[str, dict[str, Any]],
+            sixteen: bool = False) -> None:
     """The fused C loop of ``c_reference/step2d.c`` on ``case``'s state, as variants
-    ``C@t`` (built here, checked against NumPy before it is timed)."""
+    ``C@t`` (built here, checked against NumPy before it is timed); with ``sixteen``, that of
+    the 16-direction stencil, ``c_reference/step2d_16.c``, as ``C16@t`` (checked against
+    grainflow's own 16-direction step: it must agree to the last bit)."""
     import reference2d as ref
+    import reference16 as ref16
 
     u, v, f = case.u, case.v, case.f
     n = u.shape[0] - 1
     un, vn, info = np.empty_like(u), np.empty_like(v), np.zeros(7)
     args_c = (f, case.dt, case.grid.dx, 1.0, 1.0, 1.0, case.max_bound, case.tol)
+    build: Any = ref.CStep.build
+    if sixteen:  # each operation rounded as the compiled kernels round it
+        build, cflags = ref16.CStep16.build, f"{cflags} -ffp-contract=off"
     build_dir = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
     try:
-        serial = ref.CStep.build(False, cflags, build_dir)
-        omp = ref.CStep.build(True, cflags, build_dir) if max(threads) > 1 else None
+        serial = build(False, cflags, build_dir)
+        omp = build(True, cflags, build_dir) if max(threads) > 1 else None
     finally:  # the loaded libraries stay mapped; their files are not needed any more
         shutil.rmtree(build_dir, ignore_errors=True)
     c_mem = (5 * u.size * 8) / 1e6
+    key = "C16" if sixteen else "C"
     for step, thread_counts in ((serial, [1]), (omp, [t for t in threads if t > 1])):
         if step is None:
             continue
         for t in thread_counts:
             work = step.work(n, t)
-            err = ref.agree(step, t)
-            if not err < 1e-12:
-                raise SystemExit(f"the C loop disagrees with NumPy by {err}: not timing it")
+            err = ref16.agree(step, t) if sixteen else ref.agree(step, t)
+            if not (err == 0.0 if sixteen else err < 1e-12):
+                raise SystemExit(f"the {key} loop disagrees by {err}: not timing it")
 
             def run_c(count: int, step: Any = step, t: int = t, work: np.ndarray = work) -> None:
                 for _ in range(count):
                     step(u, v, *args_c, un, vn, info, t, work)
-            variants[f"C@{t}"] = run_c
-            meta[f"C@{t}"] = {"name": f"C loop {step.flags}", "threads": t,
-                              "mem_mb": c_mem + work.nbytes / 1e6}
+            variants[f"{key}@{t}"] = run_c
+            what = "C loop of the 16-direction stencil" if sixteen else "C loop"
+            meta[f"{key}@{t}"] = {"name": f"{what} {step.flags}", "threads": t,
+                                  "mem_mb": c_mem + work.nbytes / 1e6}
 
 
 def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: str) -> list[Row]:
@@ -692,7 +701,8 @@ WHOLE_RUNS_1D: tuple[tuple[str, str], ...] = (
 
 def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[Row]:
     """``simulate()`` of the 2-D pile, end to end (the scenario's layers, the loop, two saved
-    frames, the netCDF file), interleaved with the fused C loop of the 4-direction step."""
+    frames, the netCDF file), interleaved with the fused C loops of the 4- and 16-direction
+    steps."""
     from grainflow import threads as gthreads
     from grainflow.simulation import simulate
 
@@ -701,6 +711,8 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
     variants: dict[str, Callable[[int], Any]] = {}
     meta: dict[str, dict[str, Any]] = {}
     c_loops(KernelCase(pile_2d(n, "discrete")), threads, cflags, variants, meta)
+    c_loops(KernelCase(pile_2d(n, "discrete", directions=16)), threads, cflags, variants, meta,
+            sixteen=True)
     plain_loops(n, threads, variants, meta)
     out_dir = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
     taken: dict[str, int] = {}
@@ -716,9 +728,10 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
                         ds = simulate(sc, out=out_dir / "run.nc", overwrite=True)
                     taken[key] = int(ds.attrs["steps"])
                 variants[f"{label}@{t}"] = run
-                ref = f"plain {model}@{t}" if f"plain {model}@{t}" in variants else f"C@{t}"
+                ref = (f"plain {model}@{t}" if f"plain {model}@{t}" in variants
+                       else f"C16@{t}" if directions == 16 else f"C@{t}")
                 meta[f"{label}@{t}"] = {"name": f"grainflow run {label}", "threads": t,
-                                        "ref": ref, "model": model}
+                                        "ref": ref, "model": model, "directions": directions}
         counts = dict.fromkeys(variants, steps)
         for model, source in WHOLE_RUNS_1D:  # 1-D, one thread: 1025 nodes
             sc8 = pile_1d(8, model, max_steps=3, source=source)
@@ -749,10 +762,9 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
         one_d = bool(m.get("grid"))
         if one_d:
             c_key = None
-        elif m.get("model") and not key.startswith(("discrete@", "discrete-conservative@",
-                                                    "hk@", "modified@")):
-            note = "; ".join(x for x in ("against the 4-direction C loop (no C loop of this "
-                                         "scheme)", note) if x)
+        elif m.get("directions") == 16:
+            note = "; ".join(x for x in ("against the C loop of the 16-direction stencil "
+                                         "(the paper form)", note) if x)
         rows.append(row("whole", m["name"], m.get("grid", f"{n}^2"), threads=m["threads"],
                         steps=taken.get(key, counts[key]), seconds=best[key], mcups=rates[key],
                         vs_c=rates[key] / rates[c_key] if c_key in rates else None,
@@ -1042,10 +1054,11 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
                                  f"(target <= 1.5: {_verdict(growth <= 1.5, a, b)})")
     whole = {(r["name"], r["threads"]): r for r in rows if r["section"] == "whole"}
     for (name, t), r in whole.items():
-        if r["vs_c"] is not None and "directions" not in name and name.split()[-1] in (
-                "discrete", "discrete-conservative", "hk", "modified"):
-            what = ("its plain numba loop" if name.split()[-1] in ("hk", "modified")
-                    else "C")
+        model = name.split(",")[0].split()[-1]
+        if r["vs_c"] is not None and model in ("discrete", "discrete-conservative", "hk",
+                                               "modified"):
+            what = ("its plain numba loop" if model in ("hk", "modified")
+                    else "the 16-direction C loop" if "16 directions" in name else "C")
             lines.append(f"whole run, {name} {r['grid']} {t} thr: {r['vs_c']:.2f} of {what} "
                          f"(target >= 0.60: {_verdict(r['vs_c'] >= 0.6, r)})")
         if t == 1 and (name, 2) in whole:

@@ -182,6 +182,43 @@ def test_stencil_steps_match_numpy_reference(cls, count, rng) -> None:
             np.testing.assert_allclose(v4, v_ref, atol=1e-15)
 
 
+@pytest.mark.parametrize("count", [4, 8, 16])
+def test_paper_step_where_nothing_rolls_is_the_full_step(count, rng) -> None:
+    """The paper variant works out splitting coefficients and transport only near rolling
+    matter (the rows' spans of ``v != 0``): with ``v`` confined to a patch and its scratch
+    left full of other numbers, the step and the step rate are those of a fresh model, and
+    the step is the NumPy reference's."""
+    for _trial in range(6):
+        grid = random_grid(rng, nx=40, ny=30)
+        p = Params(alpha=1.0, beta=rng.uniform(0.5, 3.0), gamma=1.0, directions=count)
+        u, v, f = stencil_state(rng, grid, p.alpha, count)
+        k0, i0 = rng.integers(3, 20), rng.integers(3, 30)
+        patch = np.zeros_like(v, dtype=bool)
+        patch[k0:k0 + 6, i0:i0 + 5] = True
+        v = np.where(patch, v, 0.0)
+        f = np.where(rng.random(f.shape) < 0.1, f, 0.0)  # a source may pour anywhere
+        used, fresh = PaperDiscrete(p, grid), PaperDiscrete(p, grid)
+        for a in (*used._scratch, *([used._mask] if count == 4 else [])):
+            if a.dtype.kind == "f":
+                a[:] = rng.uniform(0.0, 1.0, a.shape)
+            elif a.ndim == 2 and a.shape[1] != 2:  # masks; not the spans
+                a[:] = rng.integers(0, 255, a.shape)
+        dt = fresh.stable_step(u, v)
+        assert used.stable_step(u, v) == dt
+        outs = []
+        for model in (used, fresh):
+            u_out, v_out = np.empty_like(u), np.empty_like(v)
+            outs.append((u_out, v_out, model.step(u, v, f, dt, u_out, v_out)))
+        (u1, v1, o1), (u2, v2, o2) = outs
+        assert np.array_equal(u1, u2) and np.array_equal(v1, v2) and o1 == o2
+        reference = (discrete.reference_step_2d if count == 4
+                     else discrete.reference_step_stencil)
+        u_ref, v_ref, out_ref = reference(u, v, f, grid.kinds, dt, grid.dx, p)
+        np.testing.assert_allclose(u1, u_ref, rtol=0, atol=1e-14 * max(1.0, u.max()))
+        np.testing.assert_allclose(v1, v_ref, rtol=0, atol=1e-13 * max(float(v.max()), 1e-300))
+        assert o1 == pytest.approx(out_ref, rel=1e-12, abs=1e-16)
+
+
 @pytest.mark.parametrize("count", [8, 16])
 @pytest.mark.parametrize("cls", [PaperDiscrete, ConservativeDiscrete])
 @settings(max_examples=15, deadline=None)

@@ -152,20 +152,42 @@ def test_kernel_rate_matches_numpy_reference(rng, cls, two_d) -> None:
         assert got == pytest.approx(want, rel=1e-13, abs=1e-300)
 
 
-def test_the_two_estimates_are_the_deposits_bit_for_bit(rng) -> None:
-    """One pass makes the deposits of (8.1) with dt -> 0 and with dt (kernels/rates.py)."""
-    from grainflow.kernels import discrete2d
+@pytest.mark.parametrize("directions", [4, 8, 16])
+def test_the_two_estimates_are_the_deposits_bit_for_bit(rng, directions) -> None:
+    """One pass makes the deposits of (8.1) with dt -> 0 and with dt (kernels/rates.py and
+    the stencils' ``estimates``), equal to the last bit (but for the sign of a zero)."""
+    from grainflow.kernels import discrete2d, stencil_codegen
+    from grainflow.kernels.stencil import open_directions, stencil
 
+    kernels = stencil_codegen.load(directions)
     for grid, p, u, v in states(rng, 20, True):
         kinds = np.ascontiguousarray(grid.kinds)
+        opn = open_directions(kinds, stencil(directions))
         dt = other_bounds(p, grid.dx, v)
         eps = TIE_RTOL * p.alpha * grid.dx
+        v = np.where(rng.random(v.shape) < 0.3, 0.0, v)  # nodes that roll nothing, too
         ua, ub, vs = (np.empty(grid.shape) for _ in range(3))
-        rates.estimates_2d(u, v, kinds, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub)
+        # the first and last node of each row where v != 0
+        where = [np.flatnonzero(row != 0.0) for row in v]
+        spans = [(w[0], w[-1]) if w.size else (grid.shape[1], -1) for w in where]
+        span = np.zeros((grid.shape[0], 2), np.int64)
+        if directions == 4:
+            rates.estimates_2d(u, v, kinds, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub)
+        else:
+            kernels.estimates(u, v, kinds, opn, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub,
+                              span)
+            assert [tuple(row) for row in span] == spans
         for est, t in ((ua, 0.0), (ub, dt)):
             want = np.empty(grid.shape)
-            discrete2d.deposit(u, v, kinds, t, grid.dx, p.alpha, p.gamma, eps, want, vs)
+            span[:] = 0
+            if directions == 4:
+                discrete2d.deposit(u, v, kinds, t, grid.dx, p.alpha, p.gamma, eps, want, vs,
+                                   span)
+            else:
+                kernels.deposit(u, v, kinds, opn, t, grid.dx, p.alpha, p.gamma, eps, want, vs,
+                                span)
             assert np.array_equal(est, want)
+            assert [tuple(row) for row in span] == spans
 
 
 @pytest.mark.parametrize("cls", CLASSES)

@@ -171,6 +171,48 @@ def node_2d(
     return OK, 0.0
 
 
+@njit(cache=True, inline="always")
+def breaks_2d(
+    u: np.ndarray, u_new: np.ndarray, kinds: np.ndarray, k: int, i: int, un: float, vn: float,
+    slope_bound: float, max_bound: float, tol: float, enforce: int,
+) -> bool:
+    """Whether node ``(k, i)``, its new layers ``un``, ``vn`` (round-off negatives of ``vn``
+    set to zero), breaks a property: :func:`node_2d` is not ``OK``, in one expression of
+    bitwise ors (no branch to mispredict on the way of a valid step)."""
+    wall = kinds[k, i] == WALL
+    west = i > 0 and not wall and kinds[k, i - 1] != WALL
+    south = k > 0 and not wall and kinds[k - 1, i] != WALL
+    limit = slope_bound + tol
+    return (bool(enforce & ENFORCE_NONNEG) & ((un < -tol) | (vn < -tol))
+            | bool(enforce & ENFORCE_MONOTONE) & (un < u[k, i] - tol)
+            | bool(enforce & ENFORCE_MAX) & (un + vn > max_bound + tol)
+            | bool(enforce & ENFORCE_SLOPE) & (
+                west & (abs(un - u_new[k, i - 1]) > limit)
+                | south & (abs(un - u_new[k - 1, i]) > limit)))
+
+
+@njit(cache=True)
+def first_in_row(
+    u: np.ndarray, u_new: np.ndarray, v_new: np.ndarray, kinds: np.ndarray, k: int,
+    slope_bound: float, max_bound: float, tol: float, enforce: int, dx: float,
+) -> tuple[int, int]:
+    """``(first non-finite node, first node that breaks a property)`` of row ``k`` as flat
+    indices, ``size`` for none: the slow path, taken by a row whose pass found either."""
+    ny, nx = u.shape
+    size = ny * nx
+    nonfinite = size
+    bad = size
+    for i in range(nx):
+        if not (np.isfinite(u_new[k, i]) and np.isfinite(v_new[k, i])):
+            nonfinite = min(nonfinite, k * nx + i)
+        elif bad == size:
+            code, _value = node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
+                                   enforce, dx)
+            if code != OK:
+                bad = k * nx + i
+    return nonfinite, bad
+
+
 @njit(cache=True, parallel=True)
 def check_2d_kernel(
     u: np.ndarray,
@@ -196,12 +238,12 @@ def check_2d_kernel(
     first_nonfinite = size
     first_bad = size
     for k in prange(ny):
+        finite = 0.0  # stays 0 unless a value of the row is NaN or infinite
+        broken = False
         for i in range(nx):
             un = u_new[k, i]
             vn = v_new[k, i]
-            if not (np.isfinite(un) and np.isfinite(vn)):
-                first_nonfinite = min(first_nonfinite, k * nx + i)
-                continue
+            finite += (un - un) + (vn - vn)
             if vn < 0.0 and vn >= -tol:
                 vn = 0.0
                 v_new[k, i] = 0.0
@@ -209,10 +251,13 @@ def check_2d_kernel(
             dv_max = max(dv_max, abs(vn - v[k, i]))
             top = max(top, un + vn)
             vmax = max(vmax, vn)
-            code, _value = node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound, tol,
-                                    enforce, dx)
-            if code != OK:
-                first_bad = min(first_bad, k * nx + i)
+            broken |= breaks_2d(u, u_new, kinds, k, i, un, vn, slope_bound, max_bound, tol,
+                                enforce)
+        if broken or finite != 0.0:
+            nonfinite, bad = first_in_row(u, u_new, v_new, kinds, k, slope_bound, max_bound,
+                                          tol, enforce, dx)
+            first_nonfinite = min(first_nonfinite, nonfinite)
+            first_bad = min(first_bad, bad)
     return report_2d(u, u_new, v_new, kinds, first_nonfinite, first_bad, du_max, dv_max, top,
                      vmax, slope_bound, max_bound, tol, enforce, dx, info)
 

@@ -88,8 +88,10 @@ def deposit(
     eps: float,
     u_new: np.ndarray,
     vs: np.ndarray,
+    span: np.ndarray,
 ) -> None:
-    """Standing layer (8.1) and the intermediate rolling layer ``v_*``.
+    """Standing layer (8.1) and the intermediate rolling layer ``v_*``; the first and last node
+    of each row where ``v != 0`` into ``span`` (``nx, -1``: none).
 
     (8.1) sums the directional increments of (4.1), each weighted by its splitting coefficient;
     since only the steepest directions have a nonzero coefficient and they share one slope
@@ -99,8 +101,14 @@ def deposit(
     """
     ny, nx = u.shape
     for k in prange(ny):
+        lo = nx
+        hi = -1
         for i in range(nx):
-            if kinds[k, i] != ACTIVE:
+            if v[k, i] != 0.0:
+                lo = min(lo, i)
+                hi = i
+            if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
+                # nothing to deposit: u + du = u, v* = 0 (but for the sign of a zero)
                 u_new[k, i] = u[k, i]
                 vs[k, i] = 0.0
                 continue
@@ -116,6 +124,30 @@ def deposit(
                 du = min(vi, max(cap, 0.0))
             u_new[k, i] = u[k, i] + du
             vs[k, i] = vi - du
+        span[k, 0] = lo
+        span[k, 1] = hi
+
+
+@njit(cache=True, inline="always")
+def _mask(u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float) -> int:
+    """The bits of the steepest lower directions of node ``(k, i)`` (see :func:`share_masks`)."""
+    if kinds[k, i] != ACTIVE:
+        return 0
+    dw, de, ds, dn = _drops(u, kinds, k, i)
+    top = max(max(dw, de), max(ds, dn))
+    if top <= eps:
+        return 0
+    cut = top - eps
+    m = 0
+    if dw > eps and dw >= cut:
+        m |= 1
+    if de > eps and de >= cut:
+        m |= 2
+    if ds > eps and ds >= cut:
+        m |= 4
+    if dn > eps and dn >= cut:
+        m |= 8
+    return m
 
 
 @njit(cache=True, parallel=True)
@@ -125,25 +157,33 @@ def share_masks(u: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray) 
     ny, nx = u.shape
     for k in prange(ny):
         for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                mask[k, i] = 0
-                continue
-            dw, de, ds, dn = _drops(u, kinds, k, i)
-            top = max(max(dw, de), max(ds, dn))
-            if top <= eps:
-                mask[k, i] = 0
-                continue
-            cut = top - eps
-            m = 0
-            if dw > eps and dw >= cut:
-                m |= 1
-            if de > eps and de >= cut:
-                m |= 2
-            if ds > eps and ds >= cut:
-                m |= 4
-            if dn > eps and dn >= cut:
-                m |= 8
-            mask[k, i] = m
+            mask[k, i] = _mask(u, kinds, k, i, eps)
+
+
+@njit(cache=True, inline="always")
+def reach(span: np.ndarray, k: int, rows: int, pad: int, nx: int) -> tuple[int, int]:
+    """The nodes of row ``k`` within ``rows`` rows and ``pad`` columns of one where ``v != 0``
+    (by the rows' spans of :func:`deposit`): ``(lo, hi)``, empty if ``lo > hi``."""
+    ny = span.shape[0]
+    lo = nx
+    hi = -1
+    for kk in range(max(k - rows, 0), min(k + rows, ny - 1) + 1):
+        if span[kk, 1] >= 0:
+            lo = min(lo, span[kk, 0])
+            hi = max(hi, span[kk, 1])
+    return max(lo - pad, 0), min(hi + pad, nx - 1)
+
+
+@njit(cache=True, parallel=True)
+def _masks_near(u_new: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray,
+                span: np.ndarray) -> None:
+    """:func:`share_masks` of the new layer where the transport needs them: within two rows
+    and columns of a node where ``v != 0`` (elsewhere they multiply ``v* = 0``)."""
+    ny, nx = u_new.shape
+    for k in prange(ny):
+        lo, hi = reach(span, k, 2, 2, nx)
+        for i in range(lo, hi + 1):
+            mask[k, i] = _mask(u_new, kinds, k, i, eps)
 
 
 #: ``1/m`` for a mask of ``m`` bits (the share of each of ``m`` steepest directions).
@@ -215,6 +255,18 @@ def _transport(u_new: np.ndarray, vs: np.ndarray, f: np.ndarray, kinds: np.ndarr
     return res + dt * f[k, i], out
 
 
+@njit(cache=True, inline="always")
+def _transport_near(u_new: np.ndarray, vs: np.ndarray, f: np.ndarray, kinds: np.ndarray,
+                    mask: np.ndarray, k: int, i: int, c: float, eps: float, dt: float, lo: int,
+                    hi: int) -> tuple[float, float]:
+    """:func:`_transport` at nodes ``lo`` to ``hi`` of the row (those within a row and a column
+    of one where ``v != 0``); elsewhere ``v* = 0`` at the node and its neighbours, so that all
+    it gets is the source."""
+    if lo <= i <= hi:
+        return _transport(u_new, vs, f, kinds, mask, k, i, c, eps, dt)
+    return (0.0 + dt * f[k, i] if kinds[k, i] == ACTIVE else 0.0), 0.0
+
+
 @njit(cache=True, parallel=True)
 def step_paper(
     u: np.ndarray,
@@ -231,6 +283,7 @@ def step_paper(
     vs: np.ndarray,
     row_out: np.ndarray,
     mask: np.ndarray,
+    span: np.ndarray,
 ) -> float:
     """One step of the paper's 2-D model (8.1)-(8.2), advective form.
 
@@ -241,17 +294,19 @@ def step_paper(
     The source adds ``dt*f``. Returns the outflow: what each node next to sinks loses by (8.2)
     (all of ``v*`` at a peak, else ``dt*beta*sum(r_nb*rise)*v*/dx**2``), times its share
     toward the sinks, times the cell area. ``mask`` (``uint8``) is scratch for the splitting
-    coefficients of the new standing layer (:func:`share_masks`).
+    coefficients of the new standing layer (:func:`share_masks`, where they are needed),
+    ``span`` (``int64``, ``(ny, 2)``) for the rows' spans of rolling matter.
     """
     ny, nx = u.shape
     eps = TIE_RTOL * alpha * dx
-    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
-    share_masks(u_new, kinds, eps, mask)
+    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs, span)
+    _masks_near(u_new, kinds, eps, mask, span)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
         out_row = 0.0
+        lo, hi = reach(span, k, 1, 1, nx)
         for i in range(nx):
-            value, out = _transport(u_new, vs, f, kinds, mask, k, i, c, eps, dt)
+            value, out = _transport_near(u_new, vs, f, kinds, mask, k, i, c, eps, dt, lo, hi)
             v_new[k, i] = value
             out_row += out
         row_out[k] = out_row
@@ -265,8 +320,8 @@ def step_paper(
 def step_paper_checked(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
     alpha: float, beta: float, gamma: float, u_new: np.ndarray, v_new: np.ndarray,
-    vs: np.ndarray, row_out: np.ndarray, mask: np.ndarray, max_bound: float, tol: float,
-    enforce: int, info: np.ndarray,
+    vs: np.ndarray, row_out: np.ndarray, mask: np.ndarray, span: np.ndarray,
+    max_bound: float, tol: float, enforce: int, info: np.ndarray,
 ) -> float:
     """:func:`step_paper` and the stepper's check (:func:`grainflow.kernels.checks.check_2d`)
     in one pass over the nodes: each node is checked as soon as its new rolling layer is made.
@@ -275,8 +330,8 @@ def step_paper_checked(
     ny, nx = u.shape
     size = ny * nx
     eps = TIE_RTOL * alpha * dx
-    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs)
-    share_masks(u_new, kinds, eps, mask)
+    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs, span)
+    _masks_near(u_new, kinds, eps, mask, span)
     c = dt * beta / (dx * dx)
     slope_bound = alpha * (1.0 + TIE_RTOL) * dx
     du_max = 0.0
@@ -287,26 +342,28 @@ def step_paper_checked(
     first_bad = size
     for k in prange(ny):
         out_row = 0.0
+        finite = 0.0  # stays 0 unless a value of the row is NaN or infinite
+        broken = False
+        lo, hi = reach(span, k, 1, 1, nx)
         for i in range(nx):
-            value, out = _transport(u_new, vs, f, kinds, mask, k, i, c, eps, dt)
-            v_new[k, i] = value
+            vn, out = _transport_near(u_new, vs, f, kinds, mask, k, i, c, eps, dt, lo, hi)
             out_row += out
             un = u_new[k, i]
-            vn = value
-            if not (np.isfinite(un) and np.isfinite(vn)):
-                first_nonfinite = min(first_nonfinite, k * nx + i)
-                continue
+            finite += (un - un) + (vn - vn)
             if vn < 0.0 and vn >= -tol:
                 vn = 0.0
-                v_new[k, i] = 0.0
+            v_new[k, i] = vn
             du_max = max(du_max, abs(un - u[k, i]))
             dv_max = max(dv_max, abs(vn - v[k, i]))
             top = max(top, un + vn)
             vmax = max(vmax, vn)
-            code, _value = checks.node_2d(u, u_new, v_new, kinds, k, i, slope_bound, max_bound,
-                                          tol, enforce, dx)
-            if code != checks.OK:
-                first_bad = min(first_bad, k * nx + i)
+            broken |= checks.breaks_2d(u, u_new, kinds, k, i, un, vn, slope_bound, max_bound,
+                                       tol, enforce)
+        if broken or finite != 0.0:
+            nonfinite, bad = checks.first_in_row(u, u_new, v_new, kinds, k, slope_bound,
+                                                 max_bound, tol, enforce, dx)
+            first_nonfinite = min(first_nonfinite, nonfinite)
+            first_bad = min(first_bad, bad)
         row_out[k] = out_row
     info[6] = checks.report_2d(u, u_new, v_new, kinds, first_nonfinite, first_bad, du_max,
                                dv_max, top, vmax, slope_bound, max_bound, tol, enforce, dx,

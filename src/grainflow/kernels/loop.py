@@ -71,10 +71,10 @@ FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     CONSERVATIVE_1D: ("discrete-conservative, 1-D", ("dx", "alpha", "beta", "gamma"),
                       ("vs", "q_left", "q_right")),
     PAPER_2D: ("discrete, 2-D, 4 directions", ("dx", "alpha", "beta", "gamma", "worst"),
-               ("kinds", "vs", "ua", "ub", "rows", "mask")),
+               ("kinds", "vs", "ua", "ub", "rows", "mask", "span")),
     **{code: (f"discrete, 2-D, {d} directions", ("dx", "alpha", "beta", "gamma", "worst"),
               ("kinds", "opn", "vs", "ua", "ub", "rows", "mask_a", "share_a", "mask_b",
-               "share_b"))
+               "share_b", "span"))
        for code, d in ((PAPER_8, 8), (PAPER_16, 16))},
     **{code: (f"discrete-conservative, 2-D, {d} directions", ("dx", "alpha", "beta", "gamma"),
               ("kinds", "opn", "vs", "edges", "rows"))
@@ -252,20 +252,19 @@ def _entry(code: int, with_program: int = 0) -> Any:
                         discrete1d.deposit(u, v, dt, dx, alpha, prm[3], eps, ub, vs)
                         rate = rates.rate_paper_1d(ua, ub, v, dx, alpha)
                     elif code == PAPER_2D:
-                        kinds, vs, ua, ub, rows, _mask = ws
+                        kinds, vs, ua, ub, rows, _mask, _span = ws
                         rates.estimates_2d(u, v, kinds, dt, dx, alpha, prm[3], eps, ua, ub)
                         rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
                     elif code == PAPER_8:
-                        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
-                        S8.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                        S8.deposit(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ub, vs)
-                        rate = S8.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb, sb)
+                        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb, span = ws
+                        S8.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub, span)
+                        rate = S8.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb,
+                                              sb, span)
                     elif code == PAPER_16:
-                        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb = ws
-                        S16.deposit(u, v, kinds, opn, 0.0, dx, alpha, prm[3], eps, ua, vs)
-                        S16.deposit(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ub, vs)
+                        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb, span = ws
+                        S16.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub, span)
                         rate = S16.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb,
-                                              sb)
+                                              sb, span)
                     else:
                         rate = 0.0
                     dt = _with_rate(dt, worst_dt, rate, dx, alpha, prm[2], worst)
@@ -292,13 +291,14 @@ def _entry(code: int, with_program: int = 0) -> Any:
                 elif code == PAPER_2D:  # its check is made in the same pass
                     out = discrete2d.step_paper_checked(u, v, f, ws[0], dt, dx, alpha, beta,
                                                         gamma, u_new, v_new, ws[1], ws[4],
-                                                        ws[5], max_bound, tol, enforce, info)
+                                                        ws[5], ws[6], max_bound, tol, enforce,
+                                                        info)
                 elif code == PAPER_8:
                     out = S8.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
-                                        u_new, v_new, ws[2], ws[5], ws[6], ws[7])
+                                        u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10])
                 elif code == PAPER_16:
                     out = S16.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
-                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7])
+                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10])
                 elif code == CONSERVATIVE_4:
                     out = S4.step_conservative(u, v, f, ws[0], ws[1], dt, dx, alpha, beta,
                                                gamma, bound, u_new, v_new, ws[2], ws[3], ws[4])

@@ -75,7 +75,9 @@ def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx:
     ny, nx = u.shape
     for k in prange(ny):
         for i in range(nx):
-            if kinds[k, i] != ACTIVE:
+            if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
+                # nothing to deposit: u + du = u (but for the sign of a zero, which no rise or
+                # drop of the rate can tell)
                 ua[k, i] = u[k, i]
                 ub[k, i] = u[k, i]
                 continue
@@ -114,10 +116,8 @@ def _speed_2d(
     ua: np.ndarray, ub: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, i: int,
     cap: float, eps: float,
 ) -> float:
-    """``sum r_nb*rise_nb`` over the higher (non-wall) neighbours of ``(k, i)``."""
-    if (v[k, i] <= 0.0 and v[k, i - 1] <= 0.0 and v[k, i + 1] <= 0.0 and v[k - 1, i] <= 0.0
-            and v[k + 1, i] <= 0.0):
-        return 0.0  # nothing rolls here or toward here
+    """``sum r_nb*rise_nb`` over the higher (non-wall) neighbours of ``(k, i)``, a node where
+    or toward which something rolls."""
     # each neighbour's share toward (k, i): W gives its E (1), E its W (0), S its N (3), N its S
     w = _inflow_2d(ua, ub, kinds, k, i, k, i - 1, 1, cap, eps)
     e = _inflow_2d(ua, ub, kinds, k, i, k, i + 1, 0, cap, eps)
@@ -129,6 +129,29 @@ def _speed_2d(
     if not moving:
         return 0.0
     return max(w, 0.0) + max(e, 0.0) + max(s, 0.0) + max(n, 0.0)
+
+
+@njit(cache=True, inline="always")
+def _rise_2d(ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int, kk: int,
+             ii: int, cap: float, eps: float) -> float:
+    """``min(rise, cap)`` of neighbour ``(kk, ii)`` over ``(k, i)``, 0 when it is not higher
+    (or a wall): what :func:`_inflow_2d` gives with a share of 1."""
+    if kinds[kk, ii] == WALL:
+        return 0.0
+    rise = max(ua[kk, ii] - ua[k, i], ub[kk, ii] - ub[k, i])
+    return min(rise, cap) if rise > eps else 0.0
+
+
+@njit(cache=True, inline="always")
+def _speed_bound_2d(ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int,
+                    cap: float, eps: float) -> float:
+    """An upper bound of :func:`_speed_2d` at ``(k, i)`` without the shares: each term is
+    ``r*x`` with the share ``r <= 1`` there and ``x`` here, so, summed in the same order
+    and rounded the same way, never smaller."""
+    return (_rise_2d(ua, ub, kinds, k, i, k, i - 1, cap, eps)
+            + _rise_2d(ua, ub, kinds, k, i, k, i + 1, cap, eps)
+            + _rise_2d(ua, ub, kinds, k, i, k - 1, i, cap, eps)
+            + _rise_2d(ua, ub, kinds, k, i, k + 1, i, cap, eps))
 
 
 @njit(cache=True, parallel=True)
@@ -146,7 +169,13 @@ def rate_paper_2d(
     for k in prange(ny):
         top = 0.0
         for i in range(nx):
-            if kinds[k, i] == ACTIVE:
+            # the shares are worked out only where the bound without them could raise the
+            # row's maximum: the maximum is the same, to the last bit
+            if kinds[k, i] != ACTIVE or (
+                    v[k, i] <= 0.0 and v[k, i - 1] <= 0.0 and v[k, i + 1] <= 0.0
+                    and v[k - 1, i] <= 0.0 and v[k + 1, i] <= 0.0):
+                continue  # nothing rolls here or toward here: no rate
+            if _speed_bound_2d(ua, ub, kinds, k, i, cap, eps) > top:
                 top = max(top, _speed_2d(ua, ub, v, kinds, k, i, cap, eps))
         rows[k] = top
     return rows.max() if ny else 0.0

@@ -68,6 +68,7 @@ __all__ = ["LIMITER_SWEEPS", "TEMPLATES"]
 #: Sweeps of the conservative variant's inflow limiter before a step is declared invalid.
 LIMITER_SWEEPS = 64
 
+
 #: Where a template has ``#PAIR``: whether a node's matter is split between two carriers
 #: (``pair``), its steepest carrier's drop and bit (``top1``, ``b1``) and the steeper carrier
 #: beside it (``top2``, ``b2``); from the drops ``g{d}`` of the carriers, the largest ``top``,
@@ -133,6 +134,10 @@ def _deposit_rate_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k)
     """Row ``k`` of :func:`deposit_rate`."""
     nx = u.shape[1]
     for i in range(nx):
+        if v[k, i] == 0.0:  # nothing to deposit: u + du = u, v* = 0 (but for a zero's sign)
+            u_new[k, i] = u[k, i]
+            vs[k, i] = 0.0
+            continue
         #STEEPEST
         slope = min(top / dx, alpha) if top > eps else 0.0
         du = gamma * dt * (alpha - slope) * v[k, i]
@@ -170,6 +175,8 @@ def _transport_row(u, vs, kinds, opn, eps, rate, cap, edges, k):
     segment its nodes send along."""
     nx = u.shape[1]
     for i in range(nx):
+        if vs[k, i] == 0.0:
+            continue  # it sends nothing (the fluxes were set to 0)
         #CARRIERS
         #PAIR
         base = rate * vs[k, i]
@@ -237,22 +244,47 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
                 edges[e, k, i] = 0.0
     for k in prange(ny):
         _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, np.int64(k))
-    if bound < np.inf:
-        slack = 1e-14 * bound
-        settled = False
-        for _sweep in range(LIMITER_SWEEPS):
+    limited = bound < np.inf
+    slack = 1e-14 * bound if limited else 0.0
+    # the update; with a bound, it also makes the test of the limiter's first sweep (how many
+    # nodes their inflow would lift above the bound): the limiter runs only when some are,
+    # and the update is then made again
+    total_out, over = _update(u_new, vs, f, kinds, opn, edges, dt, limited, bound, slack,
+                              v_new, row_out)
+    if over == 0:
+        return total_out * dx * dx
+    settled = False
+    for sweep in range(LIMITER_SWEEPS):
+        if sweep > 0:
             bad = 0
             for k in prange(ny):
-                bad += _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, np.int64(k))
+                bad += _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new,
+                                  np.int64(k))
             if bad == 0:
                 settled = True
                 break
+        else:
             for k in prange(ny):
-                _scale_row(v_new, opn, edges, np.int64(k))
-        if not settled:
-            return -1.0
+                _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, np.int64(k))
+        for k in prange(ny):
+            _scale_row(v_new, opn, edges, np.int64(k))
+    if not settled:
+        return -1.0
+    total_out, over = _update(u_new, vs, f, kinds, opn, edges, dt, False, bound, slack,
+                              v_new, row_out)
+    return total_out * dx * dx
+
+
+@njit(cache=True, parallel=True)
+def _update(u_new, vs, f, kinds, opn, edges, dt, limited, bound, slack, v_new, row_out):
+    """The conservative update ``v_new = v* - out + in + dt*f`` from the fluxes in ``edges``:
+    the outflow toward the sinks (over ``dx**2``) and, with ``limited``, how many nodes their
+    inflow lifts above ``bound`` (the test of :func:`_limit_row`). ``row_out`` holds two
+    numbers per row."""
+    ny, nx = vs.shape
     for k in prange(ny):
         out_row = 0.0
+        row_bad = 0
         for i in range(nx):
             if kinds[k, i] != ACTIVE:
                 v_new[k, i] = 0.0
@@ -260,86 +292,188 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             m = opn[k, i]
             inflow, out = _in_out(edges, m, k, i)
             v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
+            if limited and inflow > 0.0 and u_new[k, i] + vs[k, i] - out + inflow > bound + slack:
+                row_bad += 1
             @t if m & {sinkbit}:
             @t     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
         row_out[k] = out_row
+        row_out[ny + k] = row_bad
     total_out = 0.0
+    bad = 0.0
     for k in range(ny):
         total_out += row_out[k]
-    return total_out * dx * dx
+        bad += row_out[ny + k]
+    return total_out, int(bad)
 '''
 
 
 _ADVECTIVE = '''
-@njit(cache=True)
-def _shares_row(u, kinds, opn, eps, mask, share, k):
-    """Row ``k`` of :func:`shares`."""
-    nx = u.shape[1]
-    for i in range(nx):
-        mask[k, i] = 0
-        share[0, k, i] = 0.0
-        share[1, k, i] = 0.0
+@njit(cache=True, inline="always")
+def _node_shares(u, kinds, opn, eps, k, i):
+    """The splitting coefficients of node ``(k, i)``: the bits of the carriers it sends to,
+    and the shares toward the lower and the higher bit of two (0, 0.0, 0.0: it sends none)."""
+    for _node in range(1):  # one pass: the prologue's ``continue`` skips to the end
         #CARRIERS
         #PAIR
         if pair:
             r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
             r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
-            mask[k, i] = b1 | b2
-            share[0, k, i] = r1 if b1 < b2 else r2
-            share[1, k, i] = r2 if b1 < b2 else r1
-            continue
+            return b1 | b2, (r1 if b1 < b2 else r2), (r2 if b1 < b2 else r1)
         bits = 0
         @t if g{d} > eps and g{d} >= cut:
         @t     bits |= {bit}
-        mask[k, i] = bits
-        share[0, k, i] = 1.0 / steep
-        share[1, k, i] = 1.0 / steep
+        return bits, 1.0 / steep, 1.0 / steep
+    return 0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _shares_row(u, kinds, opn, eps, mask, share, k, lo, hi):
+    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`shares`."""
+    for i in range(lo, hi + 1):
+        mask[k, i], share[0, k, i], share[1, k, i] = _node_shares(u, kinds, opn, eps, k, i)
 
 
 @njit(cache=True, parallel=True)
 def shares(u, kinds, opn, eps, mask, share):
     """Splitting coefficients: the bits of the directions a node sends to, and the share toward
     the lower (``share[0]``) and the higher (``share[1]``) of two."""
-    ny = u.shape[0]
+    ny, nx = u.shape
     for k in prange(ny):
-        _shares_row(u, kinds, opn, eps, mask, share, np.int64(k))
+        _shares_row(u, kinds, opn, eps, mask, share, np.int64(k), np.int64(0), np.int64(nx - 1))
+
+
+@njit(cache=True, inline="always")
+def _steepest(u, opn, k, i):
+    """The largest reduced drop of active node ``(k, i)`` over its open directions."""
+    m = opn[k, i]
+    c = u[k, i]
+    @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+    @max top = g
+    return top
+
+
+@njit(cache=True, inline="always")
+def _conversion(u, opn, k, i, vi, alpha, dx):
+    """What a flat node or cavity converts: all of ``vi``, up to the lowest ceiling
+    ``min_d (u_d + alpha*h_d*dx)``."""
+    m = opn[k, i]
+    ceiling = np.inf
+    @d if m & {bit}:
+    @d     ceiling = min(ceiling, u[k + {dk}, i + {di}] + alpha * {h} * dx)
+    return min(vi, max(ceiling - u[k, i], 0.0))
+
+
+@njit(cache=True, inline="always")
+def _span_of(v, k, i, lo, hi):
+    """The span ``(lo, hi)`` of row ``k`` where ``v != 0``, taking in node ``i``."""
+    if v[k, i] != 0.0:
+        return min(lo, i), i
+    return lo, hi
 
 
 @njit(cache=True)
-def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, k):
+def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k):
     """Row ``k`` of :func:`deposit`."""
     nx = u.shape[1]
+    lo = nx
+    hi = -1
     for i in range(nx):
-        #STEEPEST
+        lo, hi = _span_of(v, k, i, lo, hi)
+        if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
+            # nothing to deposit: u + du = u and v* = 0 (but for the sign of a zero)
+            u_new[k, i] = u[k, i]
+            vs[k, i] = 0.0
+            continue
+        top = _steepest(u, opn, k, i)
+        c = u[k, i]
         vi = v[k, i]
         if top > eps:
             slope = min(top / dx, alpha)
             du = gamma * dt * (alpha - slope) * vi
-        else:  # the lowest ceiling min_d (u_d + alpha*h_d*dx), only where it is needed
-            ceiling = np.inf
-            @d if m & {bit}:
-            @d     ceiling = min(ceiling, u[k + {dk}, i + {di}] + alpha * {h} * dx)
-            du = min(vi, max(ceiling - c, 0.0))
+        else:
+            du = _conversion(u, opn, k, i, vi, alpha, dx)
         u_new[k, i] = c + du
         vs[k, i] = max(vi - (u_new[k, i] - c), 0.0)  # no -ulp(u) left by round-off
-
-
-@njit(cache=True, parallel=True)
-def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs):
-    """(8.1) with the full conversion of a flat node or cavity capped at the critical angle."""
-    ny = u.shape[0]
-    for k in prange(ny):
-        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, np.int64(k))
+    span[k, 0] = lo
+    span[k, 1] = hi
 
 
 @njit(cache=True)
-def _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k):
-    """Row ``k`` of the transport (8.2) of :func:`step_paper`; what it lets go into a sink."""
+def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span, k):
+    """Row ``k`` of :func:`estimates`."""
+    nx = u.shape[1]
+    lo = nx
+    hi = -1
+    for i in range(nx):
+        lo, hi = _span_of(v, k, i, lo, hi)
+        if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
+            # nothing to deposit: u + du = u (but for the sign of a zero, which no rise or
+            # drop of the rate can tell)
+            ua[k, i] = u[k, i]
+            ub[k, i] = u[k, i]
+            continue
+        top = _steepest(u, opn, k, i)
+        c = u[k, i]
+        vi = v[k, i]
+        if top > eps:
+            slope = min(top / dx, alpha)
+            ua[k, i] = c + gamma * 0.0 * (alpha - slope) * vi
+            ub[k, i] = c + gamma * dt * (alpha - slope) * vi
+        else:
+            du = _conversion(u, opn, k, i, vi, alpha, dx)
+            ua[k, i] = c + du
+            ub[k, i] = c + du
+    span[k, 0] = lo
+    span[k, 1] = hi
+
+
+@njit(cache=True, parallel=True)
+def estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span):
+    """The two estimates of the new standing layer for the step rate, in one pass: the
+    deposit of :func:`deposit` with ``dt -> 0`` into ``ua`` and with ``dt`` into ``ub``; and
+    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none)."""
+    ny = u.shape[0]
+    for k in prange(ny):
+        _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span,
+                       np.int64(k))
+
+
+@njit(cache=True, inline="always")
+def _reach(span, k, rows, pad, ny, nx):
+    """The nodes of row ``k`` within ``rows`` rows and ``pad`` columns of one where ``v != 0``
+    (by the rows' spans): ``(lo, hi)``, empty if ``lo > hi``."""
+    lo = nx
+    hi = -1
+    for kk in range(max(k - rows, 0), min(k + rows, ny - 1) + 1):
+        if span[kk, 1] >= 0:
+            lo = min(lo, span[kk, 0])
+            hi = max(hi, span[kk, 1])
+    return max(lo - pad, 0), min(hi + pad, nx - 1)
+
+
+@njit(cache=True, parallel=True)
+def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span):
+    """(8.1) with the full conversion of a flat node or cavity capped at the critical angle;
+    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none)."""
+    ny = u.shape[0]
+    for k in prange(ny):
+        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span,
+                     np.int64(k))
+
+
+@njit(cache=True)
+def _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k, lo, hi):
+    """Row ``k`` of the transport (8.2) of :func:`step_paper`; what it lets go into a sink.
+    Outside nodes ``lo`` to ``hi`` (those within a row and a column of one where ``v != 0``)
+    ``v* = 0`` at a node and its neighbours: all it gets is the source."""
     nx = u_new.shape[1]
     out_row = 0.0
     for i in range(nx):
         if kinds[k, i] != ACTIVE:
             v_new[k, i] = 0.0
+            continue
+        if i < lo or i > hi:
+            v_new[k, i] = 0.0 + dt * f[k, i]
             continue
         m = opn[k, i]
         uc = u_new[k, i]
@@ -380,16 +514,23 @@ def _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k):
 
 @njit(cache=True, parallel=True)
 def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs, row_out,
-               mask, share):
-    """One step of (8.1)-(8.2), advective form; returns the outflow."""
-    ny = u.shape[0]
+               mask, share, span):
+    """One step of (8.1)-(8.2), advective form; returns the outflow.
+
+    The transport reads the shares of a node only within two rows and columns of one where
+    ``v != 0`` (elsewhere they multiply ``v* = 0``): they are worked out there only.
+    """
+    ny, nx = u.shape
     eps = TIE_RTOL * alpha * dx
-    deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs)
-    shares(u_new, kinds, opn, eps, mask, share)
+    deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span)
+    for k in prange(ny):
+        lo, hi = _reach(span, k, 2, 2, ny, nx)
+        _shares_row(u_new, kinds, opn, eps, mask, share, np.int64(k), lo, hi)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
+        lo, hi = _reach(span, k, 1, 1, ny, nx)
         row_out[k] = _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new,
-                                np.int64(k))
+                                np.int64(k), lo, hi)
     total = 0.0
     for k in range(ny):
         total += row_out[k]
@@ -397,11 +538,11 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
 
 
 @njit(cache=True)
-def _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b, share_b, k):
-    """Row ``k`` of :func:`rate_paper`: its largest rate."""
-    nx = ua.shape[1]
+def _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b, share_b, k, lo,
+              hi):
+    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`rate_paper`: their largest rate."""
     top = 0.0
-    for i in range(nx):
+    for i in range(lo, hi + 1):
         if kinds[k, i] != ACTIVE:
             continue
         m = opn[k, i]
@@ -429,16 +570,23 @@ def _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b, sh
 
 
 @njit(cache=True, parallel=True)
-def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, share_b):
+def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, share_b, span):
     """Largest sum_d r_d*min(rise_d, alpha*h_d*dx)/h_d**2 over the nodes where matter rolls,
-    on the two estimates of the new standing layer."""
-    ny = ua.shape[0]
+    on the two estimates of the new standing layer (``span`` as :func:`estimates` left it).
+
+    A node where matter rolls has ``v > 0`` within one row and column, and the neighbours whose
+    shares it reads within two: the shares of the estimates are worked out there only, the
+    rates of the nodes there only."""
+    ny, nx = ua.shape
     eps = TIE_RTOL * alpha * dx
-    shares(ua, kinds, opn, eps, mask_a, share_a)
-    shares(ub, kinds, opn, eps, mask_b, share_b)
     for k in prange(ny):
+        lo, hi = _reach(span, k, 2, 2, ny, nx)
+        _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k), lo, hi)
+        _shares_row(ub, kinds, opn, eps, mask_b, share_b, np.int64(k), lo, hi)
+    for k in prange(ny):
+        lo, hi = _reach(span, k, 1, 1, ny, nx)
         rows[k] = _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b,
-                            share_b, np.int64(k))
+                            share_b, np.int64(k), lo, hi)
     return rows.max() if ny else 0.0
 '''
 
@@ -465,6 +613,39 @@ def _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol, enforc
     return OK, 0.0
 
 
+@njit(cache=True, inline="always")
+def _breaks(u, u_new, opn, k, i, un, vn, slope_bound, max_bound, tol, enforce):
+    """Whether active node (k, i), its new layers ``un``, ``vn`` (round-off negatives of ``vn``
+    set to zero), breaks a property: :func:`_node` is not OK, without its early returns."""
+    bad = (bool(enforce & ENFORCE_NONNEG) & ((un < -tol) | (vn < -tol))
+           | bool(enforce & ENFORCE_MONOTONE) & (un < u[k, i] - tol)
+           | bool(enforce & ENFORCE_MAX) & (un + vn > max_bound + tol))
+    if enforce & ENFORCE_SLOPE:
+        m = opn[k, i]
+        @d if m & {checkbit}:
+        @d     bad |= abs(un - u_new[k + {dk}, i + {di}]) > slope_bound * {h} + tol
+    return bad
+
+
+@njit(cache=True)
+def _first_in_row(u, u_new, v_new, kinds, opn, k, slope_bound, max_bound, tol, enforce, dx):
+    """(first non-finite node, first active node that breaks a property) of row k as flat
+    indices, ``size`` for none: the slow path, taken by a row whose pass found either."""
+    ny, nx = u.shape
+    size = ny * nx
+    nonfinite = size
+    bad = size
+    for i in range(nx):
+        if not (np.isfinite(u_new[k, i]) and np.isfinite(v_new[k, i])):
+            nonfinite = min(nonfinite, k * nx + i)
+        elif bad == size and kinds[k, i] == ACTIVE:
+            code, _value = _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound,
+                                 tol, enforce, dx)
+            if code != OK:
+                bad = k * nx + i
+    return nonfinite, bad
+
+
 @njit(cache=True, parallel=True)
 def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, kinds, opn):
     """The stepper's check of a tentative step, the slope bound along every direction."""
@@ -478,12 +659,12 @@ def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, 
     first_nonfinite = size
     first_bad = size
     for k in prange(ny):
+        finite = 0.0  # stays 0 unless a value of the row is NaN or infinite
+        broken = False
         for i in range(nx):
             un = u_new[k, i]
             vn = v_new[k, i]
-            if not (np.isfinite(un) and np.isfinite(vn)):
-                first_nonfinite = min(first_nonfinite, k * nx + i)
-                continue
+            finite += (un - un) + (vn - vn)
             if vn < 0.0 and vn >= -tol:
                 vn = 0.0
                 v_new[k, i] = 0.0
@@ -491,12 +672,14 @@ def check_stencil(u, v, u_new, v_new, dx, alpha, max_bound, tol, enforce, info, 
             dv_max = max(dv_max, abs(vn - v[k, i]))
             top = max(top, un + vn)
             vmax = max(vmax, vn)
-            if kinds[k, i] != ACTIVE:
-                continue
-            code, _value = _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol,
-                                 enforce, dx)
-            if code != OK:
-                first_bad = min(first_bad, k * nx + i)
+            if kinds[k, i] == ACTIVE:
+                broken |= _breaks(u, u_new, opn, k, i, un, vn, slope_bound, max_bound, tol,
+                                  enforce)
+        if broken or finite != 0.0:  # the row again, node by node: which one, and why
+            nonfinite, bad = _first_in_row(u, u_new, v_new, kinds, opn, np.int64(k),
+                                           slope_bound, max_bound, tol, enforce, dx)
+            first_nonfinite = min(first_nonfinite, nonfinite)
+            first_bad = min(first_bad, bad)
     if first_nonfinite < size:
         k, i = first_nonfinite // nx, first_nonfinite % nx
         info[0] = first_nonfinite

@@ -67,15 +67,18 @@ class PaperDiscrete:
             self.stencil = stencil(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
             self._mask = np.zeros(grid.shape, np.uint8)  # the new layer's splitting coefficients
+            self._span = np.zeros((grid.shape[0], 2), np.int64)  # each row's rolling matter
         # the stable step's two estimates of the new standing layer, its v* (the step's: the
-        # step writes it before reading it), per-row maxima, and in 2-D the splitting
-        # coefficients of both estimates
+        # step writes it before reading it), per-row maxima, and on a stencil of 8 or 16
+        # directions the splitting coefficients of both estimates (the first pair also the
+        # step's) and each row's span of nodes where v > 0
         marks: tuple[np.ndarray, ...] = ()
         if grid.ndim == 2 and self.stencil.count > 4:  # and the stencil's kernels
             self.kernels = stencil_codegen.load(params.directions)
             shares = (2, *grid.shape)  # toward the lower and the higher of two directions
             marks = (np.zeros(grid.shape, np.uint32), np.zeros(shares),
-                     np.zeros(grid.shape, np.uint32), np.zeros(shares))
+                     np.zeros(grid.shape, np.uint32), np.zeros(shares),
+                     np.zeros((grid.shape[0], 2), np.int64))
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows,
                          *marks)
 
@@ -88,7 +91,7 @@ class PaperDiscrete:
         worst = self._worst()
         if self.stencil.count == 4:
             return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0),
-                    (self._kinds, self._vs, ua, ub, self._rows, self._mask))
+                    (self._kinds, self._vs, ua, ub, self._rows, self._mask, self._span))
         code = loop.PAPER_8 if self.stencil.count == 8 else loop.PAPER_16
         return (code, (dx, p.alpha, p.beta, p.gamma, worst),
                 (self._kinds, self.open_directions, self._vs, ua, ub, self._rows, *marks))
@@ -126,13 +129,14 @@ class PaperDiscrete:
                 self.kernels.step_paper(
                     u, v, f, self._kinds, self.open_directions, dt, self.grid.dx, p.alpha,
                     p.beta, p.gamma, u_out, v_out, self._vs, self._rows, *self._scratch[4:6],
+                    self._scratch[8],
                 )
             )
         if u.ndim == 2:
             return float(
                 discrete2d.step_paper(
                     u, v, f, self._kinds, dt, self.grid.dx, p.alpha, p.beta, p.gamma,
-                    u_out, v_out, self._vs, self._rows, self._mask,
+                    u_out, v_out, self._vs, self._rows, self._mask, self._span,
                 )
             )
         return float(

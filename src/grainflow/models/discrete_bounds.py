@@ -34,8 +34,9 @@ def paper_transport_rate(
     deposit of (4.1)/(8.1) with ``dt -> 0`` (the cavity conversions only, which do not shrink
     with ``dt``) and with ``dt`` (a moving node's deposit grows linearly in it). A step of at
     most ``dt`` and at most ``dx**2/(beta*R)`` makes the transport a convex combination.
-    ``scratch`` holds the two estimates, ``v*``, the per-row maxima and (2-D) the splitting
-    coefficients of both estimates; without it they are allocated. ``model`` is a
+    ``scratch`` holds the two estimates, ``v*``, the per-row maxima and on a stencil of 8 or 16
+    directions the splitting coefficients of both estimates and the rows' spans of rolling
+    matter; without it they are allocated. ``model`` is a
     :class:`~grainflow.models.discrete.PaperDiscrete`.
     """
     grid, params = model.grid, model.params
@@ -47,13 +48,12 @@ def paper_transport_rate(
     st = getattr(model, "stencil", None)
     if u.ndim == 2 and st is not None and st.count > 4:
         kinds, opn, kernels = model._kinds, model.open_directions, model.kernels
-        for est, t in ((ua, 0.0), (ub, dt)):
-            kernels.deposit(u, v, kinds, opn, t, dx, alpha, gamma, eps, est, vs)
+        kernels.estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, marks[-1])
         return float(kernels.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, *marks))
     if u.ndim == 2:
         kinds = model._kinds
         rates.estimates_2d(u, v, kinds, dt, dx, alpha, gamma, eps, ua, ub)
-        return float(rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows, *marks))
+        return float(rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows))
     discrete1d.deposit(u, v, 0.0, dx, alpha, gamma, eps, ua, vs)
     discrete1d.deposit(u, v, dt, dx, alpha, gamma, eps, ub, vs)
     return float(rates.rate_paper_1d(ua, ub, v, dx, alpha))

@@ -69,7 +69,7 @@ class ConservativeDiscrete:
             self.kernels = stencil_codegen.load(params.directions)
             self.open_directions = open_directions(self._kinds, self.stencil)
             self._edges = np.zeros((len(self.stencil.forward_carriers), *grid.shape))
-            self._rows = np.zeros(grid.shape[0])
+            self._rows = np.zeros(2 * grid.shape[0])  # per-row outflow, then the limiter's count
         else:  # fluxes to the left and right
             self._q = (np.zeros(grid.shape), np.zeros(grid.shape))
 
