@@ -93,12 +93,12 @@ def one_model(model: str, n: int, steps: int, case: Any, c_ms: float) -> None:
         eps = 1e-9 * dx
         parts["step + check, fused (8.1)-(8.2), Section 5"] = best_ms(
             lambda: discrete2d.step_paper_checked(
-                u, v, f, kinds, dt, dx, 1.0, 1.0, 1.0, un, vn, vs, rows, mask, span,
+                u, v, f, kinds, dt, dx, 1.0, 1.0, 1.0, un, vn, vs, rows, mask, span, False,
                 case.max_bound, case.tol, 7, info))
         parts["step rate: the two estimates of (8.1)"] = best_ms(
-            lambda: rates.estimates_2d(u, v, kinds, dt, dx, 1.0, 1.0, eps, ua, ub))
+            lambda: rates.estimates_2d(u, v, kinds, dt, dx, 1.0, 1.0, eps, ua, ub, False))
         parts["step rate: the rate from them"] = best_ms(
-            lambda: rates.rate_paper_2d(ua, ub, v, kinds, dx, 1.0, rows))
+            lambda: rates.rate_paper_2d(ua, ub, v, kinds, dx, 1.0, rows, False))
     else:
         parts["step (8.1)-(8.2), conservative"] = best_ms(
             lambda: m.step(u, v, f, dt, un, vn))

@@ -57,14 +57,16 @@ def _part(case: Any, model: Any, d: int, part: str) -> Any:
                                   case.max_bound, case.tol, case.enforce, case.info)
     if part == "deposit" and d == 4:
         return lambda: discrete2d.deposit(case.u, case.v, model._kinds, case.dt, dx, p.alpha,
-                                          p.gamma, eps, case.un, model._vs, model._span)
+                                          p.gamma, eps, case.un, model._vs, model._span,
+                                          model._walls)
     if part == "deposit":
         return lambda: model.kernels.deposit(case.u, case.v, model._kinds,
                                              model.open_directions, case.dt, dx, p.alpha,
                                              p.gamma, eps, case.un, model._vs,
                                              model._scratch[8])
     if part == "shares" and d == 4:
-        return lambda: discrete2d.share_masks(case.un, model._kinds, eps, model._mask)
+        return lambda: discrete2d.share_masks(case.un, model._kinds, eps, model._mask,
+                                              model._walls)
     if part == "shares":
         return lambda: model.kernels.shares(case.un, model._kinds, model.open_directions, eps,
                                             *model._scratch[4:6])

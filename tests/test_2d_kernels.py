@@ -219,6 +219,30 @@ def test_paper_step_where_nothing_rolls_is_the_full_step(count, rng) -> None:
         assert o1 == pytest.approx(out_ref, rel=1e-12, abs=1e-16)
 
 
+def test_a_table_without_walls_skips_the_kinds_to_the_same_result(rng) -> None:
+    """On a table without walls the 4-direction paper kernels read no kinds of neighbours:
+    the step and the step rate are those of the kernels that do, to the last bit."""
+    for _trial in range(6):
+        nx, ny = 31, 23
+        x = np.linspace(0, 1, nx + 1)[None, :]
+        y = np.linspace(0, ny / nx, ny + 1)[:, None]
+        table = (x - 0.5) ** 2 + (y - 0.35) ** 2 < 0.45**2
+        grid = Grid2D(1.0, ny / nx, nx, ny, table=table)
+        p = Params(alpha=1.0, beta=rng.uniform(0.5, 3.0), gamma=1.0)
+        u, v, f = random_state(rng, grid, p.alpha)
+        plain, walled = PaperDiscrete(p, grid), PaperDiscrete(p, grid)
+        assert not plain._walls
+        walled._walls = True  # the kernels that read every kind
+        dt = plain.stable_step(u, v)
+        assert walled.stable_step(u, v) == dt
+        outs = []
+        for model in (plain, walled):
+            u_out, v_out = np.empty_like(u), np.empty_like(v)
+            outs.append((u_out, v_out, model.step(u, v, f, dt, u_out, v_out)))
+        (u1, v1, o1), (u2, v2, o2) = outs
+        assert np.array_equal(u1, u2) and np.array_equal(v1, v2) and o1 == o2
+
+
 @pytest.mark.parametrize("count", [8, 16])
 @pytest.mark.parametrize("cls", [PaperDiscrete, ConservativeDiscrete])
 @settings(max_examples=15, deadline=None)

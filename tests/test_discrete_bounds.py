@@ -144,7 +144,8 @@ def test_kernel_rate_matches_numpy_reference(rng, cls, two_d) -> None:
         ub = u * rng.uniform(0.5, 1.0)
         kinds = grid.kinds if two_d else None
         if two_d:
-            got = rates.rate_paper_2d(u, ub, v, kinds, grid.dx, p.alpha, np.zeros(grid.shape[0]))
+            got = rates.rate_paper_2d(u, ub, v, kinds, grid.dx, p.alpha, np.zeros(grid.shape[0]),
+                                      bool((kinds == WALL).any()))
             want = reference_rate_2d(u, ub, v, kinds, grid.dx, p.alpha, False)
         else:
             got = rates.rate_paper_1d(u, ub, v, grid.dx, p.alpha)
@@ -172,7 +173,7 @@ def test_the_two_estimates_are_the_deposits_bit_for_bit(rng, directions) -> None
         spans = [(w[0], w[-1]) if w.size else (grid.shape[1], -1) for w in where]
         span = np.zeros((grid.shape[0], 2), np.int64)
         if directions == 4:
-            rates.estimates_2d(u, v, kinds, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub)
+            rates.estimates_2d(u, v, kinds, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub, True)
         else:
             kernels.estimates(u, v, kinds, opn, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub,
                               span)
@@ -182,7 +183,7 @@ def test_the_two_estimates_are_the_deposits_bit_for_bit(rng, directions) -> None
             span[:] = 0
             if directions == 4:
                 discrete2d.deposit(u, v, kinds, t, grid.dx, p.alpha, p.gamma, eps, want, vs,
-                                   span)
+                                   span, True)
             else:
                 kernels.deposit(u, v, kinds, opn, t, grid.dx, p.alpha, p.gamma, eps, want, vs,
                                 span)

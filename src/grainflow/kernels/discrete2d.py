@@ -40,9 +40,13 @@ _NEG = -np.inf
 
 
 @njit(cache=True, inline="always")
-def _drops(u: np.ndarray, kinds: np.ndarray, k: int, i: int) -> tuple[float, float, float, float]:
-    """Drops ``u[k, i] - u_nb`` toward west, east, south, north (``-inf`` toward a wall)."""
+def _drops(u: np.ndarray, kinds: np.ndarray, k: int, i: int,
+           walls: bool) -> tuple[float, float, float, float]:
+    """Drops ``u[k, i] - u_nb`` toward west, east, south, north (``-inf`` toward a wall; on a
+    table without ``walls`` the kinds are not read)."""
     c = u[k, i]
+    if not walls:
+        return c - u[k, i - 1], c - u[k, i + 1], c - u[k - 1, i], c - u[k + 1, i]
     dw = c - u[k, i - 1] if kinds[k, i - 1] != WALL else _NEG
     de = c - u[k, i + 1] if kinds[k, i + 1] != WALL else _NEG
     ds = c - u[k - 1, i] if kinds[k - 1, i] != WALL else _NEG
@@ -58,12 +62,12 @@ def _higher(drop: float, eps: float) -> bool:
 
 @njit(cache=True, inline="always")
 def shares(
-    u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float
+    u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float, walls: bool
 ) -> tuple[float, float, float, float]:
     """Splitting coefficients ``(r_w, r_e, r_s, r_n)`` of node ``(k, i)`` (zero if not active)."""
     if kinds[k, i] != ACTIVE:
         return 0.0, 0.0, 0.0, 0.0
-    dw, de, ds, dn = _drops(u, kinds, k, i)
+    dw, de, ds, dn = _drops(u, kinds, k, i, walls)
     top = max(max(dw, de), max(ds, dn))
     if top <= eps:
         return 0.0, 0.0, 0.0, 0.0
@@ -89,9 +93,11 @@ def deposit(
     u_new: np.ndarray,
     vs: np.ndarray,
     span: np.ndarray,
+    walls: bool,
 ) -> None:
     """Standing layer (8.1) and the intermediate rolling layer ``v_*``; the first and last node
-    of each row where ``v != 0`` into ``span`` (``nx, -1``: none).
+    of each row where ``v != 0`` into ``span`` (``nx, -1``: none). ``walls``: whether the
+    table has any (without, the kernels of this module do not read the kinds of neighbours).
 
     (8.1) sums the directional increments of (4.1), each weighted by its splitting coefficient;
     since only the steepest directions have a nonzero coefficient and they share one slope
@@ -112,7 +118,7 @@ def deposit(
                 u_new[k, i] = u[k, i]
                 vs[k, i] = 0.0
                 continue
-            dw, de, ds, dn = _drops(u, kinds, k, i)
+            dw, de, ds, dn = _drops(u, kinds, k, i, walls)
             drop = max(max(dw, de), max(ds, dn))
             vi = v[k, i]
             if drop > eps:
@@ -129,11 +135,11 @@ def deposit(
 
 
 @njit(cache=True, inline="always")
-def _mask(u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float) -> int:
+def _mask(u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float, walls: bool) -> int:
     """The bits of the steepest lower directions of node ``(k, i)`` (see :func:`share_masks`)."""
     if kinds[k, i] != ACTIVE:
         return 0
-    dw, de, ds, dn = _drops(u, kinds, k, i)
+    dw, de, ds, dn = _drops(u, kinds, k, i, walls)
     top = max(max(dw, de), max(ds, dn))
     if top <= eps:
         return 0
@@ -151,13 +157,14 @@ def _mask(u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float) -> int:
 
 
 @njit(cache=True, parallel=True)
-def share_masks(u: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray) -> None:
+def share_masks(u: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray,
+                walls: bool) -> None:
     """The splitting coefficients of every node as bits: W = 1, E = 2, S = 4, N = 8 for its
     steepest lower directions (those :func:`shares` gives ``1/m``), 0 with none."""
     ny, nx = u.shape
     for k in prange(ny):
         for i in range(nx):
-            mask[k, i] = _mask(u, kinds, k, i, eps)
+            mask[k, i] = _mask(u, kinds, k, i, eps, walls)
 
 
 @njit(cache=True, inline="always")
@@ -176,14 +183,14 @@ def reach(span: np.ndarray, k: int, rows: int, pad: int, nx: int) -> tuple[int, 
 
 @njit(cache=True, parallel=True)
 def _masks_near(u_new: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray,
-                span: np.ndarray) -> None:
+                span: np.ndarray, walls: bool) -> None:
     """:func:`share_masks` of the new layer where the transport needs them: within two rows
     and columns of a node where ``v != 0`` (elsewhere they multiply ``v* = 0``)."""
     ny, nx = u_new.shape
     for k in prange(ny):
         lo, hi = reach(span, k, 2, 2, nx)
         for i in range(lo, hi + 1):
-            mask[k, i] = _mask(u_new, kinds, k, i, eps)
+            mask[k, i] = _mask(u_new, kinds, k, i, eps, walls)
 
 
 #: ``1/m`` for a mask of ``m`` bits (the share of each of ``m`` steepest directions).
@@ -284,6 +291,7 @@ def step_paper(
     row_out: np.ndarray,
     mask: np.ndarray,
     span: np.ndarray,
+    walls: bool,
 ) -> float:
     """One step of the paper's 2-D model (8.1)-(8.2), advective form.
 
@@ -295,12 +303,13 @@ def step_paper(
     (all of ``v*`` at a peak, else ``dt*beta*sum(r_nb*rise)*v*/dx**2``), times its share
     toward the sinks, times the cell area. ``mask`` (``uint8``) is scratch for the splitting
     coefficients of the new standing layer (:func:`share_masks`, where they are needed),
-    ``span`` (``int64``, ``(ny, 2)``) for the rows' spans of rolling matter.
+    ``span`` (``int64``, ``(ny, 2)``) for the rows' spans of rolling matter; ``walls``: whether
+    the table has any.
     """
     ny, nx = u.shape
     eps = TIE_RTOL * alpha * dx
-    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs, span)
-    _masks_near(u_new, kinds, eps, mask, span)
+    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs, span, walls)
+    _masks_near(u_new, kinds, eps, mask, span, walls)
     c = dt * beta / (dx * dx)
     for k in prange(ny):
         out_row = 0.0
@@ -320,7 +329,7 @@ def step_paper(
 def step_paper_checked(
     u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
     alpha: float, beta: float, gamma: float, u_new: np.ndarray, v_new: np.ndarray,
-    vs: np.ndarray, row_out: np.ndarray, mask: np.ndarray, span: np.ndarray,
+    vs: np.ndarray, row_out: np.ndarray, mask: np.ndarray, span: np.ndarray, walls: bool,
     max_bound: float, tol: float, enforce: int, info: np.ndarray,
 ) -> float:
     """:func:`step_paper` and the stepper's check (:func:`grainflow.kernels.checks.check_2d`)
@@ -330,8 +339,8 @@ def step_paper_checked(
     ny, nx = u.shape
     size = ny * nx
     eps = TIE_RTOL * alpha * dx
-    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs, span)
-    _masks_near(u_new, kinds, eps, mask, span)
+    deposit(u, v, kinds, dt, dx, alpha, gamma, eps, u_new, vs, span, walls)
+    _masks_near(u_new, kinds, eps, mask, span, walls)
     c = dt * beta / (dx * dx)
     slope_bound = alpha * (1.0 + TIE_RTOL) * dx
     du_max = 0.0

@@ -70,7 +70,8 @@ FAMILIES: dict[int, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
     PAPER_1D: ("discrete, 1-D", ("dx", "alpha", "beta", "gamma", "worst"), ("vs", "ua", "ub")),
     CONSERVATIVE_1D: ("discrete-conservative, 1-D", ("dx", "alpha", "beta", "gamma"),
                       ("vs", "q_left", "q_right")),
-    PAPER_2D: ("discrete, 2-D, 4 directions", ("dx", "alpha", "beta", "gamma", "worst"),
+    PAPER_2D: ("discrete, 2-D, 4 directions",
+               ("dx", "alpha", "beta", "gamma", "worst", "walls"),
                ("kinds", "vs", "ua", "ub", "rows", "mask", "span")),
     **{code: (f"discrete, 2-D, {d} directions", ("dx", "alpha", "beta", "gamma", "worst"),
               ("kinds", "opn", "vs", "ua", "ub", "rows", "mask_a", "share_a", "mask_b",
@@ -253,8 +254,10 @@ def _entry(code: int, with_program: int = 0) -> Any:
                         rate = rates.rate_paper_1d(ua, ub, v, dx, alpha)
                     elif code == PAPER_2D:
                         kinds, vs, ua, ub, rows, _mask, _span = ws
-                        rates.estimates_2d(u, v, kinds, dt, dx, alpha, prm[3], eps, ua, ub)
-                        rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows)
+                        walls = prm[5] != 0.0
+                        rates.estimates_2d(u, v, kinds, dt, dx, alpha, prm[3], eps, ua, ub,
+                                           walls)
+                        rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows, walls)
                     elif code == PAPER_8:
                         kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb, span = ws
                         S8.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub, span)
@@ -291,8 +294,8 @@ def _entry(code: int, with_program: int = 0) -> Any:
                 elif code == PAPER_2D:  # its check is made in the same pass
                     out = discrete2d.step_paper_checked(u, v, f, ws[0], dt, dx, alpha, beta,
                                                         gamma, u_new, v_new, ws[1], ws[4],
-                                                        ws[5], ws[6], max_bound, tol, enforce,
-                                                        info)
+                                                        ws[5], ws[6], prm[5] != 0.0,
+                                                        max_bound, tol, enforce, info)
                 elif code == PAPER_8:
                     out = S8.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10])

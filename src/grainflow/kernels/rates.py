@@ -66,8 +66,8 @@ def rate_paper_1d(
 
 @njit(cache=True, parallel=True)
 def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
-                 alpha: float, gamma: float, eps: float, ua: np.ndarray,
-                 ub: np.ndarray) -> None:
+                 alpha: float, gamma: float, eps: float, ua: np.ndarray, ub: np.ndarray,
+                 walls: bool) -> None:
     """The two estimates of the new standing layer in one pass: the deposit (8.1) of
     :func:`grainflow.kernels.discrete2d.deposit` with ``dt -> 0`` into ``ua`` (what stays of it
     are the conversions at cavities and flat nodes) and with ``dt`` into ``ub``, the same
@@ -81,7 +81,7 @@ def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx:
                 ua[k, i] = u[k, i]
                 ub[k, i] = u[k, i]
                 continue
-            dw, de, ds, dn = _drops(u, kinds, k, i)
+            dw, de, ds, dn = _drops(u, kinds, k, i, walls)
             drop = max(max(dw, de), max(ds, dn))
             vi = v[k, i]
             if drop > eps:
@@ -98,31 +98,32 @@ def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx:
 @njit(cache=True, inline="always")
 def _inflow_2d(
     ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int, kk: int, ii: int,
-    back: int, cap: float, eps: float,
+    back: int, cap: float, eps: float, walls: bool,
 ) -> float:
     """``r*rise`` of neighbour ``(kk, ii)`` toward ``(k, i)`` (its direction ``back``), or -1
     when it is not higher (or a wall)."""
-    if kinds[kk, ii] == WALL:
+    if walls and kinds[kk, ii] == WALL:
         return -1.0
     rise = max(ua[kk, ii] - ua[k, i], ub[kk, ii] - ub[k, i])
     if rise <= eps:
         return -1.0
-    r = max(shares(ua, kinds, kk, ii, eps)[back], shares(ub, kinds, kk, ii, eps)[back])
+    r = max(shares(ua, kinds, kk, ii, eps, walls)[back],
+            shares(ub, kinds, kk, ii, eps, walls)[back])
     return r * min(rise, cap)
 
 
 @njit(cache=True, inline="always")
 def _speed_2d(
     ua: np.ndarray, ub: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, i: int,
-    cap: float, eps: float,
+    cap: float, eps: float, walls: bool,
 ) -> float:
     """``sum r_nb*rise_nb`` over the higher (non-wall) neighbours of ``(k, i)``, a node where
     or toward which something rolls."""
     # each neighbour's share toward (k, i): W gives its E (1), E its W (0), S its N (3), N its S
-    w = _inflow_2d(ua, ub, kinds, k, i, k, i - 1, 1, cap, eps)
-    e = _inflow_2d(ua, ub, kinds, k, i, k, i + 1, 0, cap, eps)
-    s = _inflow_2d(ua, ub, kinds, k, i, k - 1, i, 3, cap, eps)
-    n = _inflow_2d(ua, ub, kinds, k, i, k + 1, i, 2, cap, eps)
+    w = _inflow_2d(ua, ub, kinds, k, i, k, i - 1, 1, cap, eps, walls)
+    e = _inflow_2d(ua, ub, kinds, k, i, k, i + 1, 0, cap, eps, walls)
+    s = _inflow_2d(ua, ub, kinds, k, i, k - 1, i, 3, cap, eps, walls)
+    n = _inflow_2d(ua, ub, kinds, k, i, k + 1, i, 2, cap, eps, walls)
     moving = (v[k, i] > 0.0 or (w >= 0.0 and v[k, i - 1] > 0.0)
               or (e >= 0.0 and v[k, i + 1] > 0.0) or (s >= 0.0 and v[k - 1, i] > 0.0)
               or (n >= 0.0 and v[k + 1, i] > 0.0))
@@ -133,10 +134,10 @@ def _speed_2d(
 
 @njit(cache=True, inline="always")
 def _rise_2d(ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int, kk: int,
-             ii: int, cap: float, eps: float) -> float:
+             ii: int, cap: float, eps: float, walls: bool) -> float:
     """``min(rise, cap)`` of neighbour ``(kk, ii)`` over ``(k, i)``, 0 when it is not higher
     (or a wall): what :func:`_inflow_2d` gives with a share of 1."""
-    if kinds[kk, ii] == WALL:
+    if walls and kinds[kk, ii] == WALL:
         return 0.0
     rise = max(ua[kk, ii] - ua[k, i], ub[kk, ii] - ub[k, i])
     return min(rise, cap) if rise > eps else 0.0
@@ -144,24 +145,25 @@ def _rise_2d(ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int, 
 
 @njit(cache=True, inline="always")
 def _speed_bound_2d(ua: np.ndarray, ub: np.ndarray, kinds: np.ndarray, k: int, i: int,
-                    cap: float, eps: float) -> float:
+                    cap: float, eps: float, walls: bool) -> float:
     """An upper bound of :func:`_speed_2d` at ``(k, i)`` without the shares: each term is
     ``r*x`` with the share ``r <= 1`` there and ``x`` here, so, summed in the same order
     and rounded the same way, never smaller."""
-    return (_rise_2d(ua, ub, kinds, k, i, k, i - 1, cap, eps)
-            + _rise_2d(ua, ub, kinds, k, i, k, i + 1, cap, eps)
-            + _rise_2d(ua, ub, kinds, k, i, k - 1, i, cap, eps)
-            + _rise_2d(ua, ub, kinds, k, i, k + 1, i, cap, eps))
+    return (_rise_2d(ua, ub, kinds, k, i, k, i - 1, cap, eps, walls)
+            + _rise_2d(ua, ub, kinds, k, i, k, i + 1, cap, eps, walls)
+            + _rise_2d(ua, ub, kinds, k, i, k - 1, i, cap, eps, walls)
+            + _rise_2d(ua, ub, kinds, k, i, k + 1, i, cap, eps, walls))
 
 
 @njit(cache=True, parallel=True)
 def rate_paper_2d(
     ua: np.ndarray, ub: np.ndarray, v: np.ndarray, kinds: np.ndarray, dx: float, alpha: float,
-    rows: np.ndarray,
+    rows: np.ndarray, walls: bool,
 ) -> float:
     """Largest ``S`` (height units) of the paper variant, 2-D.
 
-    ``rows`` (length ``ny``) is scratch for the per-row maxima.
+    ``rows`` (length ``ny``) is scratch for the per-row maxima; ``walls``: whether the table
+    has any.
     """
     ny, nx = ua.shape
     eps = TIE_RTOL * alpha * dx
@@ -175,7 +177,7 @@ def rate_paper_2d(
                     v[k, i] <= 0.0 and v[k, i - 1] <= 0.0 and v[k, i + 1] <= 0.0
                     and v[k - 1, i] <= 0.0 and v[k + 1, i] <= 0.0):
                 continue  # nothing rolls here or toward here: no rate
-            if _speed_bound_2d(ua, ub, kinds, k, i, cap, eps) > top:
-                top = max(top, _speed_2d(ua, ub, v, kinds, k, i, cap, eps))
+            if _speed_bound_2d(ua, ub, kinds, k, i, cap, eps, walls) > top:
+                top = max(top, _speed_2d(ua, ub, v, kinds, k, i, cap, eps, walls))
         rows[k] = top
     return rows.max() if ny else 0.0

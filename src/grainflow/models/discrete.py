@@ -39,7 +39,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from grainflow.grids import Grid
+from grainflow.grids import WALL, Grid
 from grainflow.kernels import discrete1d, discrete2d, loop, stencil_codegen
 from grainflow.kernels.stencil import open_directions, stencil
 from grainflow.models.base import GUARANTEES, Params
@@ -68,6 +68,7 @@ class PaperDiscrete:
             self.open_directions = open_directions(self._kinds, self.stencil)
             self._mask = np.zeros(grid.shape, np.uint8)  # the new layer's splitting coefficients
             self._span = np.zeros((grid.shape[0], 2), np.int64)  # each row's rolling matter
+            self._walls = bool((self._kinds == WALL).any())  # else no kernel reads the kinds
         # the stable step's two estimates of the new standing layer, its v* (the step's: the
         # step writes it before reading it), per-row maxima, and on a stencil of 8 or 16
         # directions the splitting coefficients of both estimates (the first pair also the
@@ -90,7 +91,7 @@ class PaperDiscrete:
             return loop.PAPER_1D, (dx, p.alpha, p.beta, p.gamma, 2.0), (self._vs, ua, ub)
         worst = self._worst()
         if self.stencil.count == 4:
-            return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0),
+            return (loop.PAPER_2D, (dx, p.alpha, p.beta, p.gamma, 4.0, float(self._walls)),
                     (self._kinds, self._vs, ua, ub, self._rows, self._mask, self._span))
         code = loop.PAPER_8 if self.stencil.count == 8 else loop.PAPER_16
         return (code, (dx, p.alpha, p.beta, p.gamma, worst),
@@ -136,7 +137,7 @@ class PaperDiscrete:
             return float(
                 discrete2d.step_paper(
                     u, v, f, self._kinds, dt, self.grid.dx, p.alpha, p.beta, p.gamma,
-                    u_out, v_out, self._vs, self._rows, self._mask, self._span,
+                    u_out, v_out, self._vs, self._rows, self._mask, self._span, self._walls,
                 )
             )
         return float(

@@ -52,8 +52,9 @@ def paper_transport_rate(
         return float(kernels.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, *marks))
     if u.ndim == 2:
         kinds = model._kinds
-        rates.estimates_2d(u, v, kinds, dt, dx, alpha, gamma, eps, ua, ub)
-        return float(rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows))
+        walls = model._walls
+        rates.estimates_2d(u, v, kinds, dt, dx, alpha, gamma, eps, ua, ub, walls)
+        return float(rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows, walls))
     discrete1d.deposit(u, v, 0.0, dx, alpha, gamma, eps, ua, vs)
     discrete1d.deposit(u, v, dt, dx, alpha, gamma, eps, ub, vs)
     return float(rates.rate_paper_1d(ua, ub, v, dx, alpha))
