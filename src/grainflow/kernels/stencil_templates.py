@@ -231,7 +231,8 @@ def _scale_row(v_new, opn, edges, k):
 @njit(cache=True, parallel=True)
 def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_new, v_new,
                       vs, edges, row_out):
-    """One step of the mass-conserving variant; the outflow, or -1.0 if the limiter fails."""
+    """One step of the mass-conserving variant; the outflow, or -1.0 if the limiter fails.
+    ``row_out`` holds two numbers per row (``2*ny``)."""
     ny, nx = u.shape
     half = edges.shape[0]
     eps = TIE_RTOL * alpha * dx
@@ -246,16 +247,37 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
         _transport_row(u_new, vs, kinds, opn, eps, c, cap, edges, np.int64(k))
     limited = bound < np.inf
     slack = 1e-14 * bound if limited else 0.0
-    # the update; with a bound, it also makes the test of the limiter's first sweep (how many
-    # nodes their inflow would lift above the bound): the limiter runs only when some are,
-    # and the update is then made again
-    total_out, over = _update(u_new, vs, f, kinds, opn, edges, dt, limited, bound, slack,
-                              v_new, row_out)
-    if over == 0:
-        return total_out * dx * dx
-    settled = False
-    for sweep in range(LIMITER_SWEEPS):
-        if sweep > 0:
+    # the update; with a bound, it also counts the nodes the limiter would scale (its test):
+    # only if there are some do the limiter's sweeps run, and the update is made again
+    total_out = 0.0
+    for attempt in range(2):
+        count = limited and attempt == 0
+        for k in prange(ny):
+            out_row = 0.0
+            row_bad = 0
+            for i in range(nx):
+                if kinds[k, i] != ACTIVE:
+                    v_new[k, i] = 0.0
+                    continue
+                m = opn[k, i]
+                inflow, out = _in_out(edges, m, k, i)
+                v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
+                if (count and inflow > 0.0
+                        and u_new[k, i] + vs[k, i] - out + inflow > bound + slack):
+                    row_bad += 1
+                @t if m & {sinkbit}:
+                @t     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
+            row_out[k] = out_row
+            row_out[ny + k] = row_bad
+        total_out = 0.0
+        over = 0.0
+        for k in range(ny):
+            total_out += row_out[k]
+            over += row_out[ny + k]
+        if over == 0.0:
+            break
+        settled = False
+        for _sweep in range(LIMITER_SWEEPS):
             bad = 0
             for k in prange(ny):
                 bad += _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new,
@@ -263,47 +285,11 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
             if bad == 0:
                 settled = True
                 break
-        else:
             for k in prange(ny):
-                _limit_row(u_new, vs, kinds, opn, edges, bound, slack, v_new, np.int64(k))
-        for k in prange(ny):
-            _scale_row(v_new, opn, edges, np.int64(k))
-    if not settled:
-        return -1.0
-    total_out, over = _update(u_new, vs, f, kinds, opn, edges, dt, False, bound, slack,
-                              v_new, row_out)
+                _scale_row(v_new, opn, edges, np.int64(k))
+        if not settled:
+            return -1.0
     return total_out * dx * dx
-
-
-@njit(cache=True, parallel=True)
-def _update(u_new, vs, f, kinds, opn, edges, dt, limited, bound, slack, v_new, row_out):
-    """The conservative update ``v_new = v* - out + in + dt*f`` from the fluxes in ``edges``:
-    the outflow toward the sinks (over ``dx**2``) and, with ``limited``, how many nodes their
-    inflow lifts above ``bound`` (the test of :func:`_limit_row`). ``row_out`` holds two
-    numbers per row."""
-    ny, nx = vs.shape
-    for k in prange(ny):
-        out_row = 0.0
-        row_bad = 0
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE:
-                v_new[k, i] = 0.0
-                continue
-            m = opn[k, i]
-            inflow, out = _in_out(edges, m, k, i)
-            v_new[k, i] = vs[k, i] - out + inflow + dt * f[k, i]
-            if limited and inflow > 0.0 and u_new[k, i] + vs[k, i] - out + inflow > bound + slack:
-                row_bad += 1
-            @t if m & {sinkbit}:
-            @t     out_row += max({sign}edges[{edge}, k + {ek}, i + {ei}], 0.0)
-        row_out[k] = out_row
-        row_out[ny + k] = row_bad
-    total_out = 0.0
-    bad = 0.0
-    for k in range(ny):
-        total_out += row_out[k]
-        bad += row_out[ny + k]
-    return total_out, int(bad)
 '''
 
 
