@@ -1,0 +1,301 @@
+"""The template of the paper model's kernels on a stencil of 4, 8 or 16 directions, written
+out per stencil by :mod:`grainflow.kernels.stencil_codegen` with the other templates of
+:mod:`grainflow.kernels.stencil_templates` (whose docstring gives the notation and the ``@d``,
+``@t``, ``#CARRIERS`` ... lines).
+
+The deposit (8.1) with the full conversion of a flat node or cavity capped at the critical
+angle (``deposit``, and the step rate's two estimates in one pass, ``estimates``); the
+splitting coefficients of every node as the bits of the carriers it sends to and their shares
+(``shares``); the transport (8.2), upwind from the higher carriers of the new layer
+(``step_paper``); and the transport rate of the state for the step bound (``rate_paper``). The
+deposit records each row's span of nodes where ``v != 0``: the splitting coefficients and the
+transport are worked out only near them, where they can move something.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ADVECTIVE"]
+
+#: The paper model's kernels (see the module docstring).
+ADVECTIVE = '''
+@njit(cache=True, inline="always")
+def _node_shares(u, kinds, opn, eps, k, i):
+    """The splitting coefficients of node ``(k, i)``: the bits of the carriers it sends to,
+    and the shares toward the lower and the higher bit of two (0, 0.0, 0.0: it sends none)."""
+    for _node in range(1):  # one pass: the prologue's ``continue`` skips to the end
+        #CARRIERS
+        #PAIR
+        if pair:
+            r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
+            r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
+            return b1 | b2, (r1 if b1 < b2 else r2), (r2 if b1 < b2 else r1)
+        bits = 0
+        @t if g{d} > eps and g{d} >= cut:
+        @t     bits |= {bit}
+        return bits, 1.0 / steep, 1.0 / steep
+    return 0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _shares_row(u, kinds, opn, eps, mask, share, k, lo, hi):
+    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`shares`."""
+    for i in range(lo, hi + 1):
+        mask[k, i], share[0, k, i], share[1, k, i] = _node_shares(u, kinds, opn, eps, k, i)
+
+
+@njit(cache=True, parallel=True)
+def shares(u, kinds, opn, eps, mask, share):
+    """Splitting coefficients: the bits of the directions a node sends to, and the share toward
+    the lower (``share[0]``) and the higher (``share[1]``) of two."""
+    ny, nx = u.shape
+    for k in prange(ny):
+        _shares_row(u, kinds, opn, eps, mask, share, np.int64(k), np.int64(0), np.int64(nx - 1))
+
+
+@njit(cache=True, inline="always")
+def _steepest(u, opn, k, i):
+    """The largest reduced drop of active node ``(k, i)`` over its open directions."""
+    m = opn[k, i]
+    c = u[k, i]
+    @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
+    @max top = g
+    return top
+
+
+@njit(cache=True, inline="always")
+def _conversion(u, opn, k, i, vi, alpha, dx):
+    """What a flat node or cavity converts: all of ``vi``, up to the lowest ceiling
+    ``min_d (u_d + alpha*h_d*dx)``."""
+    m = opn[k, i]
+    ceiling = np.inf
+    @d if m & {bit}:
+    @d     ceiling = min(ceiling, u[k + {dk}, i + {di}] + alpha * {h} * dx)
+    return min(vi, max(ceiling - u[k, i], 0.0))
+
+
+@njit(cache=True, inline="always")
+def _span_of(v, k, i, lo, hi):
+    """The span ``(lo, hi)`` of row ``k`` where ``v != 0``, taking in node ``i``."""
+    if v[k, i] != 0.0:
+        return min(lo, i), i
+    return lo, hi
+
+
+@njit(cache=True)
+def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k):
+    """Row ``k`` of :func:`deposit`."""
+    nx = u.shape[1]
+    lo = nx
+    hi = -1
+    for i in range(nx):
+        lo, hi = _span_of(v, k, i, lo, hi)
+        if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
+            # nothing to deposit: u + du = u and v* = 0 (but for the sign of a zero)
+            u_new[k, i] = u[k, i]
+            vs[k, i] = 0.0
+            continue
+        top = _steepest(u, opn, k, i)
+        c = u[k, i]
+        vi = v[k, i]
+        if top > eps:
+            slope = min(top / dx, alpha)
+            du = gamma * dt * (alpha - slope) * vi
+        else:
+            du = _conversion(u, opn, k, i, vi, alpha, dx)
+        u_new[k, i] = c + du
+        vs[k, i] = max(vi - (u_new[k, i] - c), 0.0)  # no -ulp(u) left by round-off
+    span[k, 0] = lo
+    span[k, 1] = hi
+
+
+@njit(cache=True)
+def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span, k):
+    """Row ``k`` of :func:`estimates`."""
+    nx = u.shape[1]
+    lo = nx
+    hi = -1
+    for i in range(nx):
+        lo, hi = _span_of(v, k, i, lo, hi)
+        if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
+            # nothing to deposit: u + du = u (but for the sign of a zero, which no rise or
+            # drop of the rate can tell)
+            ua[k, i] = u[k, i]
+            ub[k, i] = u[k, i]
+            continue
+        top = _steepest(u, opn, k, i)
+        c = u[k, i]
+        vi = v[k, i]
+        if top > eps:
+            slope = min(top / dx, alpha)
+            ua[k, i] = c + gamma * 0.0 * (alpha - slope) * vi
+            ub[k, i] = c + gamma * dt * (alpha - slope) * vi
+        else:
+            du = _conversion(u, opn, k, i, vi, alpha, dx)
+            ua[k, i] = c + du
+            ub[k, i] = c + du
+    span[k, 0] = lo
+    span[k, 1] = hi
+
+
+@njit(cache=True, parallel=True)
+def estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span):
+    """The two estimates of the new standing layer for the step rate, in one pass: the
+    deposit of :func:`deposit` with ``dt -> 0`` into ``ua`` and with ``dt`` into ``ub``; and
+    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none)."""
+    ny = u.shape[0]
+    for k in prange(ny):
+        _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span,
+                       np.int64(k))
+
+
+@njit(cache=True, inline="always")
+def _reach(span, k, rows, pad, ny, nx):
+    """The nodes of row ``k`` within ``rows`` rows and ``pad`` columns of one where ``v != 0``
+    (by the rows' spans): ``(lo, hi)``, empty if ``lo > hi``."""
+    lo = nx
+    hi = -1
+    for kk in range(max(k - rows, 0), min(k + rows, ny - 1) + 1):
+        if span[kk, 1] >= 0:
+            lo = min(lo, span[kk, 0])
+            hi = max(hi, span[kk, 1])
+    return max(lo - pad, 0), min(hi + pad, nx - 1)
+
+
+@njit(cache=True, parallel=True)
+def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span):
+    """(8.1) with the full conversion of a flat node or cavity capped at the critical angle;
+    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none)."""
+    ny = u.shape[0]
+    for k in prange(ny):
+        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span,
+                     np.int64(k))
+
+
+@njit(cache=True)
+def _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k, lo, hi):
+    """Row ``k`` of the transport (8.2) of :func:`step_paper`; what it lets go into a sink.
+    Outside nodes ``lo`` to ``hi`` (those within a row and a column of one where ``v != 0``)
+    ``v* = 0`` at a node and its neighbours: all it gets is the source."""
+    nx = u_new.shape[1]
+    out_row = 0.0
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            v_new[k, i] = 0.0
+            continue
+        if i < lo or i > hi:
+            v_new[k, i] = 0.0 + dt * f[k, i]
+            continue
+        m = opn[k, i]
+        uc = u_new[k, i]
+        vc = vs[k, i]
+        higher = False
+        lower = False
+        flux = 0.0
+        speed = 0.0
+        @t if m & {bit}:
+        @t     g = (u_new[k + {dk}, i + {di}] - uc) * {invh}
+        @t     if g > eps:
+        @t         higher = True
+        @t         kk, ii = k + {dk}, i + {di}
+        @t         mk = mask[kk, ii]
+        @t         r_in = 0.0
+        @t         if mk & {backbit}:
+        @t             r_in = share[0 if (mk & {belowback}) == 0 else 1, kk, ii]
+        @t         r_in *= g * {invh}
+        @t         flux += r_in * (vs[k + {dk}, i + {di}] - vc)
+        @t         speed += r_in
+        @t     elif g < -eps:
+        @t         lower = True
+        if not higher:
+            res = 0.0 if lower else vc
+            loss = vc - res
+        else:
+            res = vc + c * flux
+            loss = c * speed * vc
+        v_new[k, i] = res + dt * f[k, i]
+        if m >> SINK_SHIFT:  # a neighbour is a sink
+            r = 0.0
+            mk = mask[k, i]
+            @t if m & {sinkbit} and mk & {bit}:
+            @t     r += share[0 if (mk & {below}) == 0 else 1, k, i]
+            out_row += r * loss
+    return out_row
+
+
+@njit(cache=True, parallel=True)
+def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs, row_out,
+               mask, share, span):
+    """One step of (8.1)-(8.2), advective form; returns the outflow.
+
+    The transport reads the shares of a node only within two rows and columns of one where
+    ``v != 0`` (elsewhere they multiply ``v* = 0``): they are worked out there only.
+    """
+    ny, nx = u.shape
+    eps = TIE_RTOL * alpha * dx
+    deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span)
+    for k in prange(ny):
+        lo, hi = _reach(span, k, 2, 2, ny, nx)
+        _shares_row(u_new, kinds, opn, eps, mask, share, np.int64(k), lo, hi)
+    c = dt * beta / (dx * dx)
+    for k in prange(ny):
+        lo, hi = _reach(span, k, 1, 1, ny, nx)
+        row_out[k] = _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new,
+                                np.int64(k), lo, hi)
+    total = 0.0
+    for k in range(ny):
+        total += row_out[k]
+    return total * dx * dx
+
+
+@njit(cache=True)
+def _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b, share_b, k, lo,
+              hi):
+    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`rate_paper`: their largest rate."""
+    top = 0.0
+    for i in range(lo, hi + 1):
+        if kinds[k, i] != ACTIVE:
+            continue
+        m = opn[k, i]
+        moving = v[k, i] > 0.0
+        s = 0.0
+        @t if m & {bit}:
+        @t     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
+        @t     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
+        @t     g = max(ga, gb)
+        @t     if g > eps:
+        @t         kk, ii = k + {dk}, i + {di}
+        @t         ma = mask_a[kk, ii]
+        @t         mb = mask_b[kk, ii]
+        @t         ra = 0.0
+        @t         rb = 0.0
+        @t         if ma & {backbit}:
+        @t             ra = share_a[0 if (ma & {belowback}) == 0 else 1, kk, ii]
+        @t         if mb & {backbit}:
+        @t             rb = share_b[0 if (mb & {belowback}) == 0 else 1, kk, ii]
+        @t         s += max(ra, rb) * min(g, alpha * dx) * {invh}
+        @t         moving = moving or v[k + {dk}, i + {di}] > 0.0
+        if moving:
+            top = max(top, s)
+    return top
+
+
+@njit(cache=True, parallel=True)
+def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, share_b, span):
+    """Largest sum_d r_d*min(rise_d, alpha*h_d*dx)/h_d**2 over the nodes where matter rolls,
+    on the two estimates of the new standing layer (``span`` as :func:`estimates` left it).
+
+    A node where matter rolls has ``v > 0`` within one row and column, and the neighbours whose
+    shares it reads within two: the shares of the estimates are worked out there only, the
+    rates of the nodes there only."""
+    ny, nx = ua.shape
+    eps = TIE_RTOL * alpha * dx
+    for k in prange(ny):
+        lo, hi = _reach(span, k, 2, 2, ny, nx)
+        _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k), lo, hi)
+        _shares_row(ub, kinds, opn, eps, mask_b, share_b, np.int64(k), lo, hi)
+    for k in prange(ny):
+        lo, hi = _reach(span, k, 1, 1, ny, nx)
+        rows[k] = _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b,
+                            share_b, np.int64(k), lo, hi)
+    return rows.max() if ny else 0.0
+'''
