@@ -18,22 +18,18 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import shutil
-import subprocess
 import sys
-import tempfile
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from reference2d import _DOUBLE_P, ENFORCE_ALL, admissible_state, compiler  # noqa: E402
+from breakdown import best_ms  # noqa: E402
+from reference2d import ENFORCE_ALL, STEP_ARGTYPES, admissible_state, build_library  # noqa: E402
 
 SOURCE = HERE / "c_reference" / "step2d_16.c"
 #: No contraction of ``a*b + c`` into one rounding: the compiled kernels round each operation.
@@ -54,30 +50,11 @@ class CStep16:
     def build(cls, openmp: bool, cflags: str = CFLAGS, where: Path | None = None
               ) -> CStep16 | None:
         """Compile ``step2d_16.c`` into a shared library; ``None`` if no compiler or it fails."""
-        cc = compiler()
-        if cc is None:
+        lib = build_library(SOURCE, "step2d_16", openmp, cflags, where)
+        if lib is None:
             return None
-        if where is None:  # a scratch folder, removed once the library is loaded
-            scratch = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
-            try:
-                return cls.build(openmp, cflags, scratch)
-            finally:
-                shutil.rmtree(scratch, ignore_errors=True)
-        out = where / ("step2d_16_omp.so" if openmp else "step2d_16.so")
-        cmd = [cc, *cflags.split(), "-fPIC", "-shared", str(SOURCE), "-o", str(out), "-lm"]
-        if openmp:
-            cmd.insert(1, "-fopenmp")
-        done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            return None
-        lib = ctypes.CDLL(str(out))
         lib.step2d16.restype = ctypes.c_int
-        lib.step2d16.argtypes = [
-            ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
-            ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double,
-            ctypes.c_double, ctypes.c_double, ctypes.c_int,
-            _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, ctypes.c_int, _DOUBLE_P,
-        ]
+        lib.step2d16.argtypes = STEP_ARGTYPES
         lib.step2d16_work_per_thread.restype = ctypes.c_size_t
         lib.step2d16_work_per_thread.argtypes = [ctypes.c_int]
         return cls(lib, openmp, " ".join([*cflags.split(), *(["-fopenmp"] if openmp else [])]))
@@ -353,17 +330,6 @@ def agree(step: CStep16, threads: int, n: int = 48, seed: int = 16,
             report(trial, code, diff)
         worst = max(worst, diff)
     return worst
-
-
-def best_ms(fn: Callable[[], Any], repeats: int = 5) -> float:
-    """The best of ``repeats`` timings of ``fn``, in milliseconds (after one warm-up call)."""
-    fn()
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best * 1e3
 
 
 def timings(n: int, repeats: int, serial: CStep16, omp: CStep16 | None

@@ -34,6 +34,39 @@ def compiler() -> str | None:
     return None
 
 
+def build_library(source: Path, stem: str, openmp: bool, cflags: str,
+                  where: Path | None) -> ctypes.CDLL | None:
+    """Compile ``source`` into ``where/stem[_omp].so`` and load it; ``None`` if there is no
+    compiler or it fails. Without ``where``, a scratch folder, removed once it is loaded."""
+    cc = compiler()
+    if cc is None:
+        return None
+    if where is None:
+        scratch = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
+        try:
+            return build_library(source, stem, openmp, cflags, scratch)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+    out = where / (f"{stem}_omp.so" if openmp else f"{stem}.so")
+    cmd = [cc, *cflags.split(), "-fPIC", "-shared", str(source), "-o", str(out), "-lm"]
+    if openmp:
+        cmd.insert(1, "-fopenmp")
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        return None
+    return ctypes.CDLL(str(out))
+
+
+#: The arguments of a C step: n, u, v, f, dt, dx, alpha, beta, gamma, max_bound, tol, enforce,
+#: u_new, v_new, info, threads, work.
+STEP_ARGTYPES = [
+    ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
+    ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+    ctypes.c_double, ctypes.c_double, ctypes.c_int,
+    _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, ctypes.c_int, _DOUBLE_P,
+]
+
+
 @dataclass
 class CStep:
     """The C loop loaded with ctypes; ``openmp`` builds with ``-fopenmp``."""
@@ -45,30 +78,11 @@ class CStep:
     @classmethod
     def build(cls, openmp: bool, cflags: str = "-O3", where: Path | None = None) -> CStep | None:
         """Compile ``step2d.c`` into a shared library; ``None`` if no compiler or it fails."""
-        cc = compiler()
-        if cc is None:
+        lib = build_library(SOURCE, "step2d", openmp, cflags, where)
+        if lib is None:
             return None
-        if where is None:  # a scratch folder, removed once the library is loaded
-            scratch = Path(tempfile.mkdtemp(prefix="grainflow-bench-"))
-            try:
-                return cls.build(openmp, cflags, scratch)
-            finally:
-                shutil.rmtree(scratch, ignore_errors=True)
-        out = where / ("step2d_omp.so" if openmp else "step2d.so")
-        cmd = [cc, *cflags.split(), "-fPIC", "-shared", str(SOURCE), "-o", str(out), "-lm"]
-        if openmp:
-            cmd.insert(1, "-fopenmp")
-        done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            return None
-        lib = ctypes.CDLL(str(out))
         lib.step2d.restype = ctypes.c_int
-        lib.step2d.argtypes = [
-            ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
-            ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double,
-            ctypes.c_double, ctypes.c_double, ctypes.c_int,
-            _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, ctypes.c_int, _DOUBLE_P,
-        ]
+        lib.step2d.argtypes = STEP_ARGTYPES
         lib.step2d_work_per_thread.restype = ctypes.c_size_t
         lib.step2d_work_per_thread.argtypes = [ctypes.c_int]
         return cls(lib, openmp, " ".join([*cflags.split(), *(["-fopenmp"] if openmp else [])]))
