@@ -22,6 +22,7 @@ import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -264,7 +265,7 @@ def random_trials(gf: Grainflow16, rng: np.random.Generator) -> Iterator[Trial]:
             u, v = rough_state(n, rng, alpha)
         if not gf.slopes_ok(u, alpha):
             raise RuntimeError(f"trial {trial}: a state above the critical slope")
-        prm = {"alpha": alpha, "beta": beta, "gamma": gamma}
+        prm: dict[str, Any] = {"alpha": alpha, "beta": beta, "gamma": gamma}
         kind = trial % 5
         f = 0.5 * rng.random(u.shape)
         bound = float((u + v).max())

@@ -16,6 +16,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,7 +60,7 @@ def build_library(source: Path, stem: str, openmp: bool, cflags: str,
 
 #: The arguments of a C step: n, u, v, f, dt, dx, alpha, beta, gamma, max_bound, tol, enforce,
 #: u_new, v_new, info, threads, work.
-STEP_ARGTYPES = [
+STEP_ARGTYPES: list[Any] = [
     ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
     ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double,
     ctypes.c_double, ctypes.c_double, ctypes.c_int,
