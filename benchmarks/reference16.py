@@ -17,12 +17,11 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
-import ctypes
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -30,7 +29,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from breakdown import best_ms  # noqa: E402
-from reference2d import ENFORCE_ALL, STEP_ARGTYPES, admissible_state, build_library  # noqa: E402
+from reference2d import ENFORCE_ALL, CStep, admissible_state  # noqa: E402
 
 SOURCE = HERE / "c_reference" / "step2d_16.c"
 #: No contraction of ``a*b + c`` into one rounding: the compiled kernels round each operation.
@@ -39,41 +38,13 @@ CFLAGS = "-O3 -ffp-contract=off"
 INFO_SIZE = 7
 
 
-@dataclass
-class CStep16:
+class CStep16(CStep):
     """The 16-direction C loop loaded with ctypes; ``openmp`` builds with ``-fopenmp``."""
 
-    lib: ctypes.CDLL
-    openmp: bool
-    flags: str
-
-    @classmethod
-    def build(cls, openmp: bool, cflags: str = CFLAGS, where: Path | None = None
-              ) -> CStep16 | None:
-        """Compile ``step2d_16.c`` into a shared library; ``None`` if no compiler or it fails."""
-        lib = build_library(SOURCE, "step2d_16", openmp, cflags, where)
-        if lib is None:
-            return None
-        lib.step2d16.restype = ctypes.c_int
-        lib.step2d16.argtypes = STEP_ARGTYPES
-        lib.step2d16_work_per_thread.restype = ctypes.c_size_t
-        lib.step2d16_work_per_thread.argtypes = [ctypes.c_int]
-        return cls(lib, openmp, " ".join([*cflags.split(), *(["-fopenmp"] if openmp else [])]))
-
-    def work(self, n: int, threads: int) -> np.ndarray:
-        """The work space for ``threads`` threads on an ``n x n`` mesh (allocated once)."""
-        return np.zeros(int(self.lib.step2d16_work_per_thread(n)) * threads)
-
-    def __call__(
-        self, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float, dx: float,
-        alpha: float, beta: float, gamma: float, max_bound: float, tol: float,
-        u_new: np.ndarray, v_new: np.ndarray, info: np.ndarray, threads: int, work: np.ndarray,
-        enforce: int = ENFORCE_ALL,
-    ) -> int:
-        """One step and its check into ``u_new, v_new``; the check's code, ``info`` filled."""
-        n = u.shape[0] - 1
-        return int(self.lib.step2d16(n, u, v, f, dt, dx, alpha, beta, gamma, max_bound, tol,
-                                     enforce, u_new, v_new, info, threads, work))
+    SOURCE: ClassVar[Path] = SOURCE
+    STEM: ClassVar[str] = "step2d_16"
+    SYMBOL: ClassVar[str] = "step2d16"
+    CFLAGS: ClassVar[str] = CFLAGS
 
 
 class Grainflow16:

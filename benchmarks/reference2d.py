@@ -16,7 +16,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
@@ -70,27 +70,37 @@ STEP_ARGTYPES: list[Any] = [
 
 @dataclass
 class CStep:
-    """The C loop loaded with ctypes; ``openmp`` builds with ``-fopenmp``."""
+    """The C loop loaded with ctypes; ``openmp`` builds with ``-fopenmp``. A subclass names
+    another C loop with the same interface (its source, library stem and step function)."""
 
     lib: ctypes.CDLL
     openmp: bool
     flags: str
 
+    SOURCE: ClassVar[Path] = SOURCE
+    STEM: ClassVar[str] = "step2d"
+    SYMBOL: ClassVar[str] = "step2d"
+    CFLAGS: ClassVar[str] = "-O3"
+
     @classmethod
-    def build(cls, openmp: bool, cflags: str = "-O3", where: Path | None = None) -> CStep | None:
-        """Compile ``step2d.c`` into a shared library; ``None`` if no compiler or it fails."""
-        lib = build_library(SOURCE, "step2d", openmp, cflags, where)
+    def build(cls, openmp: bool, cflags: str | None = None,
+              where: Path | None = None) -> Self | None:
+        """Compile the C loop into a shared library; ``None`` if no compiler or it fails."""
+        cflags = cls.CFLAGS if cflags is None else cflags
+        lib = build_library(cls.SOURCE, cls.STEM, openmp, cflags, where)
         if lib is None:
             return None
-        lib.step2d.restype = ctypes.c_int
-        lib.step2d.argtypes = STEP_ARGTYPES
-        lib.step2d_work_per_thread.restype = ctypes.c_size_t
-        lib.step2d_work_per_thread.argtypes = [ctypes.c_int]
+        step, size = getattr(lib, cls.SYMBOL), getattr(lib, f"{cls.SYMBOL}_work_per_thread")
+        step.restype = ctypes.c_int
+        step.argtypes = STEP_ARGTYPES
+        size.restype = ctypes.c_size_t
+        size.argtypes = [ctypes.c_int]
         return cls(lib, openmp, " ".join([*cflags.split(), *(["-fopenmp"] if openmp else [])]))
 
     def work(self, n: int, threads: int) -> np.ndarray:
         """The work space for ``threads`` threads on an ``n x n`` mesh (allocated once)."""
-        return np.zeros(int(self.lib.step2d_work_per_thread(n)) * threads)
+        size = getattr(self.lib, f"{self.SYMBOL}_work_per_thread")
+        return np.zeros(int(size(n)) * threads)
 
     def __call__(
         self, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float, dx: float,
@@ -98,9 +108,11 @@ class CStep:
         u_new: np.ndarray, v_new: np.ndarray, info: np.ndarray, threads: int, work: np.ndarray,
         enforce: int = ENFORCE_ALL,
     ) -> int:
+        """One step and its check into ``u_new, v_new``; the check's code, ``info`` filled."""
         n = u.shape[0] - 1
-        return int(self.lib.step2d(n, u, v, f, dt, dx, alpha, beta, gamma, max_bound, tol,
-                                   enforce, u_new, v_new, info, threads, work))
+        step = getattr(self.lib, self.SYMBOL)
+        return int(step(n, u, v, f, dt, dx, alpha, beta, gamma, max_bound, tol, enforce, u_new,
+                        v_new, info, threads, work))
 
 
 def numpy_step(
