@@ -34,7 +34,8 @@ from numba import njit, prange
 from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
 
-__all__ = ["fused_stage", "hk_tendency", "modified_tendency", "reach", "transport_rate"]
+__all__ = ["HK_STAGE", "MODIFIED_STAGE", "fused_stage", "hk_tendency", "modified_tendency", "reach",
+           "transport_rate"]
 
 _AXES = np.array([0, 2, 4, 6], dtype=np.int64)  # E, N, W, S in gradient2d.DIRECTIONS
 _DK = np.array([0, 1, 0, -1], dtype=np.int64)
@@ -181,6 +182,9 @@ def _loops(node: Any, hk: bool) -> tuple[Any, Any]:
 
 _HK_TENDENCY, _HK_STAGE = _loops(_hk_node, True)
 _MODIFIED_TENDENCY, _MODIFIED_STAGE = _loops(_modified_node, False)
+#: The fused SSP stage of each model alone (:func:`fused_stage` without the choice, which
+#: compiles both): HK's and the modified model's.
+HK_STAGE, MODIFIED_STAGE = _HK_STAGE, _MODIFIED_STAGE
 
 
 @njit(cache=True)

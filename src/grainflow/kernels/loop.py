@@ -160,26 +160,13 @@ def _line_step(model: int, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: floa
 
 
 @njit(cache=True, inline="always")
-def _plane_step(hk: bool, u: np.ndarray, v: np.ndarray, f: np.ndarray, dt: float,
-                u_new: np.ndarray, v_new: np.ndarray, ws: Any, prm: Any) -> float:
-    """One step of a 2-D continuum model: the stages of its SSP scheme, each one pass
-    (:func:`grainflow.kernels.continuum2d.fused_stage`) from the last one's output, the last
-    into ``(u_new, v_new)``; returns the outflow of the step."""
-    dx, alpha, beta, gamma, gradient = prm[0], prm[1], prm[2], prm[3], prm[4]
-    kinds, edges, reach, rows, u_mid, v_mid, scheme = ws
-    count = scheme.shape[0]
-    outflow = 0.0
-    cu, cv = u, v
-    for k in range(count):
-        a, b = scheme[k, 0], scheme[k, 1]
-        last = (count - 1 - k) % 2 == 0  # the outputs alternate, the last into u_new
-        ou = u_new if last else u_mid
-        ov = v_new if last else v_mid
-        rate = continuum2d.fused_stage(hk, a, b, dt, u, v, cu, cv, f, kinds, edges, reach, dx,
-                                       alpha, beta, gamma, gradient, ou, ov, rows)
-        outflow = b * (outflow + dt * rate)
-        cu, cv = ou, ov
-    return outflow
+def _plane_stage(k: int, ws: Any, u_new: np.ndarray, v_new: np.ndarray
+                 ) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """``(a, b, u_out, v_out)`` of stage ``k`` of a 2-D continuum model's SSP scheme: its
+    coefficients and where it writes (the outputs alternate, the last into ``u_new``)."""
+    u_mid, v_mid, scheme = ws[4], ws[5], ws[6]
+    last = (scheme.shape[0] - 1 - k) % 2 == 0
+    return scheme[k, 0], scheme[k, 1], (u_new if last else u_mid), (v_new if last else v_mid)
 
 
 def _entry(code: int, with_program: int = 0) -> Any:
@@ -284,7 +271,22 @@ def _entry(code: int, with_program: int = 0) -> Any:
                 if code == HK_1D or code == MODIFIED_1D or code == BCRE_1D:
                     out = _line_step(_line(code), u, v, f, dt, u_new, v_new, ws, prm)
                 elif code == HK_2D or code == MODIFIED_2D:
-                    out = _plane_step(code == HK_2D, u, v, f, dt, u_new, v_new, ws, prm)
+                    # the stages of its SSP scheme, each one pass from the last one's output;
+                    # a model's stage only (each compiles for long)
+                    out = 0.0
+                    cu, cv = u, v
+                    for stage in range(ws[6].shape[0]):
+                        a, b, ou, ov = _plane_stage(stage, ws, u_new, v_new)
+                        if code == HK_2D:
+                            rate = continuum2d.HK_STAGE(
+                                a, b, dt, u, v, cu, cv, f, ws[0], ws[1], ws[2], prm[0], prm[1],
+                                prm[2], prm[3], prm[4], ou, ov, ws[3])
+                        else:
+                            rate = continuum2d.MODIFIED_STAGE(
+                                a, b, dt, u, v, cu, cv, f, ws[0], ws[1], ws[2], prm[0], prm[1],
+                                prm[2], prm[3], prm[4], ou, ov, ws[3])
+                        out = b * (out + dt * rate)
+                        cu, cv = ou, ov
                 elif code == PAPER_1D:
                     out = discrete1d.step_paper(u, v, f, dt, dx, alpha, beta, gamma, u_new,
                                                 v_new, ws[0])
