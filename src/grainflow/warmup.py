@@ -140,11 +140,30 @@ def warm(scenario: Any, beside: float | None = BESIDE_AFTER) -> float:
         scenario.params.directions != 4 else None
     case = (scenario.model, ndim, _source_kind(scenario), directions)
     if beside is None:
+        _stage_first(tiny(*case))
         simulate(tiny(*case))
     else:
         with _check_beside(case, beside):
+            _stage_first(tiny(*case))
             simulate(tiny(*case))
     return time.perf_counter() - start
+
+
+def _stage_first(scenario: Any) -> None:
+    """On a 2-D table, compile a continuum model's SSP stage by itself (through its tendency,
+    the same kernel) before the loop that calls it: numba then takes half the time (37 s
+    against 72 s inside the loop's compile, docs/performance.md)."""
+    import numpy as np
+
+    from grainflow.run.simulation import prepare
+
+    if scenario.grid.ndim != 2:
+        return
+    instance, state, _ = prepare(scenario)
+    if instance.kind != "continuum":
+        return
+    du, dv = np.empty_like(state.u), np.empty_like(state.v)
+    instance.tendency(state.u, state.v, np.zeros_like(state.u), du, dv)
 
 
 def warm_all(every_stencil: bool = False,

@@ -35,7 +35,7 @@ from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
 
 __all__ = ["HK_STAGE", "MODIFIED_STAGE", "fused_stage", "hk_tendency", "modified_tendency", "reach",
-           "transport_rate"]
+           "transport_rate", "unfolded"]
 
 _AXES = np.array([0, 2, 4, 6], dtype=np.int64)  # E, N, W, S in gradient2d.DIRECTIONS
 _DK = np.array([0, 1, 0, -1], dtype=np.int64)
@@ -134,35 +134,19 @@ def _outflow(hk: bool, rows: np.ndarray, dx: float, beta: float) -> float:
     return total * dx if hk else beta * total
 
 
-def _loops(node: Any, hk: bool) -> tuple[Any, Any]:
-    """``(tendency, stage)``: the model's tendency and its fused SSP stage, loops over the
-    table of the node function ``node``, compiled for that model alone."""
+def _stage_of(node: Any, hk: bool) -> Any:
+    """The fused SSP stage of a model, a loop over the table of its node function ``node``,
+    compiled for that model alone; with ``raw``, the model's tendency instead.
 
-    @njit(cache=True, parallel=True)
-    def tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
-                 edges: np.ndarray, reach: np.ndarray, dx: float, alpha: float, beta: float,
-                 gamma: float, gradient: int, du: np.ndarray, dv: np.ndarray, rows: np.ndarray
-                 ) -> float:
-        ny, nx = u.shape
-        for k in prange(ny):
-            out_row = 0.0
-            for i in range(nx):
-                if kinds[k, i] != ACTIVE:
-                    du[k, i] = 0.0
-                    dv[k, i] = 0.0
-                    continue
-                a, b, out_row = node(u, v, f, kinds, edges, reach, k, i, dx, alpha, beta,
-                                     gamma, gradient, out_row)
-                du[k, i] = a
-                dv[k, i] = b
-            rows[k] = out_row
-        return _outflow(hk, rows, dx, beta)
+    The tendency is the same kernel (with ``raw`` it writes ``du``, ``dv`` into ``u_out``,
+    ``v_out``), so that the two are compiled once: each takes numba about a minute."""
 
     @njit(cache=True, parallel=True)
     def stage(a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray, cu: np.ndarray,
               cv: np.ndarray, f: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
               reach: np.ndarray, dx: float, alpha: float, beta: float, gamma: float,
-              gradient: int, u_out: np.ndarray, v_out: np.ndarray, rows: np.ndarray) -> float:
+              gradient: int, u_out: np.ndarray, v_out: np.ndarray, rows: np.ndarray,
+              raw: bool) -> float:
         ny, nx = cu.shape
         for k in prange(ny):
             out_row = 0.0
@@ -172,19 +156,32 @@ def _loops(node: Any, hk: bool) -> tuple[Any, Any]:
                 else:
                     du, dv, out_row = node(cu, cv, f, kinds, edges, reach, k, i, dx, alpha,
                                            beta, gamma, gradient, out_row)
-                u_out[k, i] = a * u0[k, i] + b * (cu[k, i] + dt * du)
-                v_out[k, i] = a * v0[k, i] + b * (cv[k, i] + dt * dv)
+                if raw:
+                    u_out[k, i] = du
+                    v_out[k, i] = dv
+                else:
+                    u_out[k, i] = a * u0[k, i] + b * (cu[k, i] + dt * du)
+                    v_out[k, i] = a * v0[k, i] + b * (cv[k, i] + dt * dv)
             rows[k] = out_row
         return _outflow(hk, rows, dx, beta)
 
-    return tendency, stage
+    return stage
 
 
-_HK_TENDENCY, _HK_STAGE = _loops(_hk_node, True)
-_MODIFIED_TENDENCY, _MODIFIED_STAGE = _loops(_modified_node, False)
-#: The fused SSP stage of each model alone (:func:`fused_stage` without the choice, which
-#: compiles both): HK's and the modified model's.
-HK_STAGE, MODIFIED_STAGE = _HK_STAGE, _MODIFIED_STAGE
+@njit("boolean(boolean)", cache=True)
+def unfolded(flag: bool) -> bool:
+    """``flag`` as a value numba does not know when it compiles: a constant ``True`` or
+    ``False`` passed as ``raw`` would compile the stage once for each."""
+    return flag
+
+
+#: The fused SSP stage of each model alone, HK's and the modified model's (the loop calls its
+#: model's; :func:`fused_stage` chooses at run time, and so compiles both). The last argument
+#: ``raw``: write the tendency instead (:func:`hk_tendency`, :func:`modified_tendency`).
+HK_STAGE = _stage_of(_hk_node, True)
+MODIFIED_STAGE = _stage_of(_modified_node, False)
+
+
 
 
 @njit(cache=True)
@@ -202,10 +199,10 @@ def fused_stage(hk: bool, a: float, b: float, dt: float, u0: np.ndarray, v0: np.
     rate of ``y``.
     """
     if hk:
-        return _HK_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
-                         gamma, gradient, u_out, v_out, rows)
-    return _MODIFIED_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
-                           gamma, gradient, u_out, v_out, rows)
+        return HK_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
+                        gamma, gradient, u_out, v_out, rows, unfolded(False))
+    return MODIFIED_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
+                          gamma, gradient, u_out, v_out, rows, unfolded(False))
 
 
 @njit(cache=True)
@@ -220,8 +217,8 @@ def hk_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
     the higher side; ``dv = -sum(fluxes)/dx - du + f``, ``du = gamma*reach*max(alpha - G, 0)*v``.
     Returns the outflow rate ``dx*sum(fluxes into sinks)`` (mass per unit time).
     """
-    return _HK_TENDENCY(u, v, f, kinds, edges, reach, dx, alpha, beta, gamma, gradient, du, dv,
-                        rows)
+    return HK_STAGE(0.0, 1.0, 0.0, u, v, u, v, f, kinds, edges, reach, dx, alpha, beta, gamma,
+                    gradient, du, dv, rows, unfolded(True))
 
 
 @njit(cache=True)
@@ -240,8 +237,8 @@ def modified_tendency(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.nda
     (the flux form of HK at that node, the discrete models' peak). Returns the flux rate
     ``beta*sum(drop*v)`` over the faces toward sinks (the advective form is not conservative).
     """
-    return _MODIFIED_TENDENCY(u, v, f, kinds, edges, reach, dx, alpha, beta, gamma, gradient,
-                              du, dv, rows)
+    return MODIFIED_STAGE(0.0, 1.0, 0.0, u, v, u, v, f, kinds, edges, reach, dx, alpha, beta,
+                          gamma, gradient, du, dv, rows, unfolded(True))
 
 
 @njit(cache=True, parallel=True)

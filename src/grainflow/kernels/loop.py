@@ -280,11 +280,13 @@ def _entry(code: int, with_program: int = 0) -> Any:
                         if code == HK_2D:
                             rate = continuum2d.HK_STAGE(
                                 a, b, dt, u, v, cu, cv, f, ws[0], ws[1], ws[2], prm[0], prm[1],
-                                prm[2], prm[3], prm[4], ou, ov, ws[3])
+                                prm[2], prm[3], prm[4], ou, ov, ws[3],
+                                continuum2d.unfolded(False))
                         else:
                             rate = continuum2d.MODIFIED_STAGE(
                                 a, b, dt, u, v, cu, cv, f, ws[0], ws[1], ws[2], prm[0], prm[1],
-                                prm[2], prm[3], prm[4], ou, ov, ws[3])
+                                prm[2], prm[3], prm[4], ou, ov, ws[3],
+                                continuum2d.unfolded(False))
                         out = b * (out + dt * rate)
                         cu, cv = ou, ov
                 elif code == PAPER_1D:
