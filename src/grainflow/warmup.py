@@ -139,13 +139,14 @@ def warm(scenario: Any, beside: float | None = BESIDE_AFTER) -> float:
     directions = scenario.params.directions if ndim == 2 and \
         scenario.params.directions != 4 else None
     case = (scenario.model, ndim, _source_kind(scenario), directions)
+    run = tiny(*case)
     if beside is None:
-        _stage_first(tiny(*case))
-        simulate(tiny(*case))
+        _stage_first(run)
+        simulate(run)
     else:
         with _check_beside(case, beside):
-            _stage_first(tiny(*case))
-            simulate(tiny(*case))
+            _stage_first(run)
+            simulate(run)
     return time.perf_counter() - start
 
 

@@ -34,7 +34,7 @@ from numba import njit, prange
 from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
 
-__all__ = ["HK_STAGE", "MODIFIED_STAGE", "fused_stage", "hk_tendency", "modified_tendency", "reach",
+__all__ = ["HK_STAGE", "MODIFIED_STAGE", "hk_tendency", "modified_tendency", "reach",
            "transport_rate", "unfolded"]
 
 _AXES = np.array([0, 2, 4, 6], dtype=np.int64)  # E, N, W, S in gradient2d.DIRECTIONS
@@ -175,34 +175,15 @@ def unfolded(flag: bool) -> bool:
     return flag
 
 
-#: The fused SSP stage of each model alone, HK's and the modified model's (the loop calls its
-#: model's; :func:`fused_stage` chooses at run time, and so compiles both). The last argument
-#: ``raw``: write the tendency instead (:func:`hk_tendency`, :func:`modified_tendency`).
+#: The fused SSP stage of each model, HK's and the modified model's: ``y_out = a*y0 + b*(y +
+#: dt*L(y))``, ``L`` the model's tendency at ``y``, in one pass (the arithmetic of
+#: :func:`hk_tendency` or :func:`modified_tendency` followed by
+#: :func:`grainflow.kernels.stages.ssp_stage`); ``u_out``, ``v_out`` must not be ``cu``, ``cv``
+#: (they may be ``u0``, ``v0``, read at the node only). Returns the outflow rate of ``y``. The
+#: last argument ``raw`` (pass it through :func:`unfolded`): write the tendency instead. The
+#: compiled loop calls its own model's only, as a choice at run time would compile both.
 HK_STAGE = _stage_of(_hk_node, True)
 MODIFIED_STAGE = _stage_of(_modified_node, False)
-
-
-
-
-@njit(cache=True)
-def fused_stage(hk: bool, a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray,
-                cu: np.ndarray, cv: np.ndarray, f: np.ndarray, kinds: np.ndarray,
-                edges: np.ndarray, reach: np.ndarray, dx: float, alpha: float, beta: float,
-                gamma: float, gradient: int, u_out: np.ndarray, v_out: np.ndarray,
-                rows: np.ndarray) -> float:
-    """One SSP stage ``y_out = a*y0 + b*(y + dt*L(y))``, ``L`` the tendency of HK (``hk``) or
-    of the modified model at ``y``.
-
-    The arithmetic of :func:`hk_tendency` (or :func:`modified_tendency`) followed by
-    :func:`grainflow.kernels.stages.ssp_stage`, in one pass; ``u_out``, ``v_out`` must not be
-    ``cu``, ``cv`` (they may be ``u0``, ``v0``, read at the node only). Returns the outflow
-    rate of ``y``.
-    """
-    if hk:
-        return HK_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
-                        gamma, gradient, u_out, v_out, rows, unfolded(False))
-    return MODIFIED_STAGE(a, b, dt, u0, v0, cu, cv, f, kinds, edges, reach, dx, alpha, beta,
-                          gamma, gradient, u_out, v_out, rows, unfolded(False))
 
 
 @njit(cache=True)
