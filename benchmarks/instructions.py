@@ -63,7 +63,7 @@ def _part(case: Any, model: Any, d: int, part: str) -> Any:
         return lambda: model.kernels.deposit(case.u, case.v, model._kinds,
                                              model.open_directions, case.dt, dx, p.alpha,
                                              p.gamma, eps, case.un, model._vs,
-                                             model._scratch[8])
+                                             model._scratch[8], False)
     if part == "shares" and d == 4:
         return lambda: discrete2d.share_masks(case.un, model._kinds, eps, model._mask,
                                               model._walls)

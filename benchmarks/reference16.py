@@ -78,7 +78,7 @@ class Grainflow16:
         """``S16.step_paper`` into ``u_new, v_new``; the outflow."""
         return float(self.kernels.step_paper(
             u, v, f, self.kinds, self.opn, dt, self.dx, alpha, beta, gamma, u_new, v_new,
-            self.vs, self.rows, self.mask, self.share, self.span))
+            self.vs, self.rows, self.mask, self.share, self.span, False))
 
     def check(self, u: np.ndarray, v: np.ndarray, u_new: np.ndarray, v_new: np.ndarray,
               alpha: float, max_bound: float, tol: float, enforce: int, info: np.ndarray) -> int:

@@ -171,13 +171,13 @@ def test_the_two_estimates_are_the_deposits_bit_for_bit(rng, directions) -> None
         # the first and last node of each row where v != 0
         where = [np.flatnonzero(row != 0.0) for row in v]
         spans = [(w[0], w[-1]) if w.size else (grid.shape[1], -1) for w in where]
-        span = np.zeros((grid.shape[0], 2), np.int64)
+        span = np.zeros((grid.shape[0], 6), np.int64)
         if directions == 4:
             rates.estimates_2d(u, v, kinds, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub, True)
         else:
             kernels.estimates(u, v, kinds, opn, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub,
-                              span)
-            assert [tuple(row) for row in span] == spans
+                              vs, span)
+            assert [tuple(row) for row in span[:, :2]] == spans
         for est, t in ((ua, 0.0), (ub, dt)):
             want = np.empty(grid.shape)
             span[:] = 0
@@ -186,9 +186,9 @@ def test_the_two_estimates_are_the_deposits_bit_for_bit(rng, directions) -> None
                                    span, True)
             else:
                 kernels.deposit(u, v, kinds, opn, t, grid.dx, p.alpha, p.gamma, eps, want, vs,
-                                span)
+                                span, False)
             assert np.array_equal(est, want)
-            assert [tuple(row) for row in span] == spans
+            assert [tuple(row[:2]) for row in span] == spans
 
 
 @pytest.mark.parametrize("cls", CLASSES)
@@ -240,3 +240,57 @@ def test_models_take_the_state_based_bound(rng) -> None:
                 assert model.stable_step(u, v) == state_step(model, u, v)
                 if model.conservative:
                     assert model.stable_step(u, v) == worst_case_step(model, v)
+
+
+@pytest.mark.parametrize("directions", [8, 16])
+def test_a_step_hands_its_steepest_drops_and_shares_on_bit_for_bit(rng, directions) -> None:
+    """The stencils' step reads the steepest drops the step rate's estimates left in ``vs``
+    (``known``), and the next step rate reuses the step's shares of the new layer where its
+    estimate with ``dt -> 0`` is that layer: the step, the shares and the rate are those worked
+    out afresh, to the last bit (kernels/stencil_paper.py)."""
+    converted = fresh_rows = 0
+    for grid, p, u, v in states(rng, 20, True):
+        model = PaperDiscrete(Params(alpha=p.alpha, beta=p.beta, gamma=p.gamma,
+                                     directions=directions), grid)
+        _, _, ws = model.loop_family()
+        kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb, span = ws
+        ker = model.kernels
+        eps = TIE_RTOL * p.alpha * grid.dx
+        f = np.where(rng.random(grid.shape) < 0.2, rng.uniform(0, 1, grid.shape), 0.0)
+        f[kinds != ACTIVE] = 0.0
+        if rng.random() < 0.5:  # rolling matter in a corner only: the next span grows
+            ny, nx = grid.shape
+            far = np.add.outer(np.arange(ny) > ny // 3, np.arange(nx) > nx // 3) > 0
+            v[far] = 0.0
+            f[far] = 0.0
+        dt = 0.5 * other_bounds(p, grid.dx, v) if v.max() > 0.0 else 0.01
+        out: dict[bool, tuple[np.ndarray, ...]] = {}
+        for known in (False, True):
+            ker.estimates(u, v, kinds, opn, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub, vs, span)
+            un, vn = np.empty_like(u), np.empty_like(v)
+            flow = ker.step_paper(u, v, f, kinds, opn, 0.5 * dt, grid.dx, p.alpha, p.beta,
+                                  p.gamma, un, vn, vs, rows, ma, sa, span, known)
+            out[known] = (un, vn, np.array(flow))
+        assert all(np.array_equal(a, b) for a, b in zip(out[False], out[True], strict=True))
+        # the next step rate, from the shares the step left, and afresh
+        un, vn, _ = out[True]
+        ker.estimates(un, vn, kinds, opn, dt, grid.dx, p.alpha, p.gamma, eps, ua, ub, vs, span)
+        converted += int((span[:, 3] >= 0).sum())
+        kept = span[:, 4:6].copy()
+        reused = ker.rate_paper(ua, ub, vn, kinds, opn, grid.dx, p.alpha, rows, ma, sa, mb, sb,
+                                span)
+        ma_r, sa_r = ma.copy(), sa.copy()
+        span[:, 4], span[:, 5] = grid.shape[1], -1
+        afresh = ker.rate_paper(ua, ub, vn, kinds, opn, grid.dx, p.alpha, rows, ma, sa, mb, sb,
+                                span)
+        assert reused == afresh
+        for k in range(grid.shape[0]):  # the shares the rate reads: within two of v != 0
+            near = [kk for kk in range(max(k - 2, 0), min(k + 3, grid.shape[0]))
+                    if span[kk, 1] >= 0]
+            if near:
+                lo = max(min(span[kk, 0] for kk in near) - 2, 0)
+                hi = min(max(span[kk, 1] for kk in near) + 2, grid.shape[1] - 1)
+                assert np.array_equal(ma_r[k, lo:hi + 1], ma[k, lo:hi + 1])
+                assert np.array_equal(sa_r[:, k, lo:hi + 1], sa[:, k, lo:hi + 1])
+                fresh_rows += int(lo < kept[k, 0] or hi > kept[k, 1])
+    assert converted > 0 and fresh_rows > 0  # both ways of working a share out again were met

@@ -187,6 +187,10 @@ def _entry(code: int, with_program: int = 0) -> Any:
         swapped = ledger[7] != 0.0
         dx, alpha = prm[0], prm[1]
         vmax = -1.0  # max v of the state, once known: from the check of the step that made it
+        if code == PAPER_8 or code == PAPER_16:  # no shares of this u are known yet
+            ws[10][:, 4] = u.shape[1]
+            ws[10][:, 5] = -1
+        known = False  # whether the step rate's estimates left the steepest drops in vs
         status = LIMIT
         while True:
             if t >= target - t_tol:
@@ -232,6 +236,7 @@ def _entry(code: int, with_program: int = 0) -> Any:
                 else:
                     worst = prm[4]
                 dt, worst_dt, final = _discrete_bound(vmax, dx, alpha, prm[2], prm[3], worst)
+                known = not final and (code == PAPER_8 or code == PAPER_16)
                 if not final:
                     eps = TIE_RTOL * alpha * dx
                     if code == PAPER_1D:
@@ -247,12 +252,14 @@ def _entry(code: int, with_program: int = 0) -> Any:
                         rate = rates.rate_paper_2d(ua, ub, v, kinds, dx, alpha, rows, walls)
                     elif code == PAPER_8:
                         kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb, span = ws
-                        S8.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub, span)
+                        S8.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub, vs,
+                                     span)
                         rate = S8.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb,
                                               sb, span)
                     elif code == PAPER_16:
                         kinds, opn, vs, ua, ub, rows, ma, sa, mb, sb, span = ws
-                        S16.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub, span)
+                        S16.estimates(u, v, kinds, opn, dt, dx, alpha, prm[3], eps, ua, ub,
+                                      vs, span)
                         rate = S16.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, ma, sa, mb,
                                               sb, span)
                     else:
@@ -302,10 +309,12 @@ def _entry(code: int, with_program: int = 0) -> Any:
                                                         max_bound, tol, enforce, info)
                 elif code == PAPER_8:
                     out = S8.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
-                                        u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10])
+                                        u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10],
+                                        known)
                 elif code == PAPER_16:
                     out = S16.step_paper(u, v, f, ws[0], ws[1], dt, dx, alpha, beta, gamma,
-                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10])
+                                         u_new, v_new, ws[2], ws[5], ws[6], ws[7], ws[10],
+                                         known)
                 elif code == CONSERVATIVE_4:
                     out = S4.step_conservative(u, v, f, ws[0], ws[1], dt, dx, alpha, beta,
                                                gamma, bound, u_new, v_new, ws[2], ws[3], ws[4])
@@ -336,6 +345,7 @@ def _entry(code: int, with_program: int = 0) -> Any:
                     break
                 rejected += 1
                 dt *= 0.5
+                known = False  # the step's deposit wrote over the steepest drops in vs
             if code_check != checks.OK:
                 info[6] = code_check
                 ledger[1] = dt * 2

@@ -19,9 +19,10 @@ __all__ = ["ADVECTIVE"]
 #: The paper model's kernels (see the module docstring).
 ADVECTIVE = '''
 @njit(cache=True, inline="always")
-def _node_shares(u, kinds, opn, eps, k, i):
-    """The splitting coefficients of node ``(k, i)``: the bits of the carriers it sends to,
-    and the shares toward the lower and the higher bit of two (0, 0.0, 0.0: it sends none)."""
+def _node_shares(u, kinds, m, eps, k, i):
+    """The splitting coefficients of node ``(k, i)`` of open directions ``m``: the bits of the
+    carriers it sends to, and the shares toward the lower and the higher bit of two (0, 0.0,
+    0.0: it sends none)."""
     for _node in range(1):  # one pass: the prologue's ``continue`` skips to the end
         #CARRIERS
         #PAIR
@@ -40,7 +41,12 @@ def _node_shares(u, kinds, opn, eps, k, i):
 def _shares_row(u, kinds, opn, eps, mask, share, k, lo, hi):
     """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`shares`."""
     for i in range(lo, hi + 1):
-        mask[k, i], share[0, k, i], share[1, k, i] = _node_shares(u, kinds, opn, eps, k, i)
+        m = opn[k, i]
+        if m == OPEN_ALL:  # no test of a direction: the compiler leaves them out
+            bits, r0, r1 = _node_shares(u, kinds, OPEN_ALL, eps, k, i)
+        else:
+            bits, r0, r1 = _node_shares(u, kinds, m, eps, k, i)
+        mask[k, i], share[0, k, i], share[1, k, i] = bits, r0, r1
 
 
 @njit(cache=True, parallel=True)
@@ -53,9 +59,8 @@ def shares(u, kinds, opn, eps, mask, share):
 
 
 @njit(cache=True, inline="always")
-def _steepest(u, opn, k, i):
-    """The largest reduced drop of active node ``(k, i)`` over its open directions."""
-    m = opn[k, i]
+def _steepest(u, m, k, i):
+    """The largest reduced drop of active node ``(k, i)`` over its open directions ``m``."""
     c = u[k, i]
     @d g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
     @max top = g
@@ -82,7 +87,7 @@ def _span_of(v, k, i, lo, hi):
 
 
 @njit(cache=True)
-def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k):
+def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, known, k):
     """Row ``k`` of :func:`deposit`."""
     nx = u.shape[1]
     lo = nx
@@ -94,7 +99,8 @@ def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k
             u_new[k, i] = u[k, i]
             vs[k, i] = 0.0
             continue
-        top = _steepest(u, opn, k, i)
+        # the estimates of the step rate left the steepest drop in vs (read before written)
+        top = vs[k, i] if known else _steepest(u, opn[k, i], k, i)
         c = u[k, i]
         vi = v[k, i]
         if top > eps:
@@ -109,11 +115,13 @@ def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k
 
 
 @njit(cache=True)
-def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span, k):
+def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, span, k):
     """Row ``k`` of :func:`estimates`."""
     nx = u.shape[1]
     lo = nx
     hi = -1
+    changed_lo = nx
+    changed_hi = -1
     for i in range(nx):
         lo, hi = _span_of(v, k, i, lo, hi)
         if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
@@ -122,7 +130,8 @@ def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span, k)
             ua[k, i] = u[k, i]
             ub[k, i] = u[k, i]
             continue
-        top = _steepest(u, opn, k, i)
+        top = _steepest(u, opn[k, i], k, i)
+        tops[k, i] = top
         c = u[k, i]
         vi = v[k, i]
         if top > eps:
@@ -133,41 +142,51 @@ def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span, k)
             du = _conversion(u, opn, k, i, vi, alpha, dx)
             ua[k, i] = c + du
             ub[k, i] = c + du
+        if not ua[k, i] == c:  # a conversion (or a NaN): ua is not u here
+            changed_lo = min(changed_lo, i)
+            changed_hi = i
     span[k, 0] = lo
     span[k, 1] = hi
+    span[k, 2] = changed_lo
+    span[k, 3] = changed_hi
 
 
 @njit(cache=True, parallel=True)
-def estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span):
+def estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, span):
     """The two estimates of the new standing layer for the step rate, in one pass: the
-    deposit of :func:`deposit` with ``dt -> 0`` into ``ua`` and with ``dt`` into ``ub``; and
-    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none)."""
+    deposit of :func:`deposit` with ``dt -> 0`` into ``ua`` and with ``dt`` into ``ub``; the
+    steepest drop of each active node where ``v != 0`` into ``tops`` (``vs``: the step's
+    deposit reads it there, ``known``); the first and last node of each row where ``v != 0``
+    into ``span[:, 0:2]`` (``nx, -1``: none), and where ``ua`` is not ``u`` (a conversion)
+    into ``span[:, 2:4]``."""
     ny = u.shape[0]
     for k in prange(ny):
-        _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, span,
+        _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, span,
                        np.int64(k))
 
 
 @njit(cache=True, inline="always")
-def _reach(span, k, rows, pad, ny, nx):
+def _reach(span, k, rows, pad, ny, nx, col):
     """The nodes of row ``k`` within ``rows`` rows and ``pad`` columns of one where ``v != 0``
-    (by the rows' spans): ``(lo, hi)``, empty if ``lo > hi``."""
+    (by the rows' spans, ``span[:, col:col + 2]``; ``col = 2``: of one where ``ua != u``):
+    ``(lo, hi)``, empty if ``lo > hi``."""
     lo = nx
     hi = -1
     for kk in range(max(k - rows, 0), min(k + rows, ny - 1) + 1):
-        if span[kk, 1] >= 0:
-            lo = min(lo, span[kk, 0])
-            hi = max(hi, span[kk, 1])
+        if span[kk, col + 1] >= 0:
+            lo = min(lo, span[kk, col])
+            hi = max(hi, span[kk, col + 1])
     return max(lo - pad, 0), min(hi + pad, nx - 1)
 
 
 @njit(cache=True, parallel=True)
-def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span):
+def deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, known):
     """(8.1) with the full conversion of a flat node or cavity capped at the critical angle;
-    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none)."""
+    the first and last node of each row where ``v != 0`` into ``span`` (``nx, -1``: none).
+    ``known``: :func:`estimates` of the same ``u, v`` left the steepest drops in ``vs``."""
     ny = u.shape[0]
     for k in prange(ny):
-        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span,
+        _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, known,
                      np.int64(k))
 
 
@@ -224,21 +243,25 @@ def _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new, k, lo, 
 
 @njit(cache=True, parallel=True)
 def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs, row_out,
-               mask, share, span):
+               mask, share, span, known):
     """One step of (8.1)-(8.2), advective form; returns the outflow.
 
     The transport reads the shares of a node only within two rows and columns of one where
-    ``v != 0`` (elsewhere they multiply ``v* = 0``): they are worked out there only.
+    ``v != 0`` (elsewhere they multiply ``v* = 0``): they are worked out there only, and
+    ``span[:, 4:6]`` keeps where, for the step rate of the next step (:func:`rate_paper`).
+    ``known``: :func:`estimates` of the same ``u, v`` left the steepest drops in ``vs``.
     """
     ny, nx = u.shape
     eps = TIE_RTOL * alpha * dx
-    deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span)
+    deposit(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, known)
     for k in prange(ny):
-        lo, hi = _reach(span, k, 2, 2, ny, nx)
+        lo, hi = _reach(span, k, 2, 2, ny, nx, 0)
         _shares_row(u_new, kinds, opn, eps, mask, share, np.int64(k), lo, hi)
+        span[k, 4] = lo
+        span[k, 5] = hi
     c = dt * beta / (dx * dx)
     for k in prange(ny):
-        lo, hi = _reach(span, k, 1, 1, ny, nx)
+        lo, hi = _reach(span, k, 1, 1, ny, nx, 0)
         row_out[k] = _paper_row(u_new, vs, f, kinds, opn, dt, eps, c, mask, share, v_new,
                                 np.int64(k), lo, hi)
     total = 0.0
@@ -286,15 +309,29 @@ def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, 
 
     A node where matter rolls has ``v > 0`` within one row and column, and the neighbours whose
     shares it reads within two: the shares of the estimates are worked out there only, the
-    rates of the nodes there only."""
+    rates of the nodes there only. ``mask_a, share_a`` already hold the shares of ``u`` at
+    nodes ``span[k, 4]`` to ``span[k, 5]`` of row ``k`` (the last step's, of what is now ``u``:
+    :func:`step_paper`; ``nx, -1``: none), and ``ua`` is ``u`` but within ``span[:, 2:4]``;
+    a node's shares read it and its eight neighbours, so they are worked out again only
+    where it or a neighbour is not, the same to the last bit."""
     ny, nx = ua.shape
     eps = TIE_RTOL * alpha * dx
     for k in prange(ny):
-        lo, hi = _reach(span, k, 2, 2, ny, nx)
-        _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k), lo, hi)
+        lo, hi = _reach(span, k, 2, 2, ny, nx, 0)
         _shares_row(ub, kinds, opn, eps, mask_b, share_b, np.int64(k), lo, hi)
+        kept_lo, kept_hi = span[k, 4], span[k, 5]
+        if kept_lo > kept_hi:
+            _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k), lo, hi)
+            continue
+        changed_lo, changed_hi = _reach(span, k, 1, 1, ny, nx, 2)
+        _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k), lo,
+                    min(hi, kept_lo - 1))
+        _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k), max(lo, kept_hi + 1),
+                    hi)
+        _shares_row(ua, kinds, opn, eps, mask_a, share_a, np.int64(k),
+                    max(lo, max(kept_lo, changed_lo)), min(hi, min(kept_hi, changed_hi)))
     for k in prange(ny):
-        lo, hi = _reach(span, k, 1, 1, ny, nx)
+        lo, hi = _reach(span, k, 1, 1, ny, nx, 0)
         rows[k] = _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b,
                             share_b, np.int64(k), lo, hi)
     return rows.max() if ny else 0.0

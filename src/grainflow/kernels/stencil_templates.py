@@ -112,14 +112,14 @@ _STEEPEST = '''
         @max top = g
 '''
 
-#: Where a template has ``#CARRIERS`` (in a loop over the nodes ``i`` of row ``k`` of ``u``): an
-#: active node that has a lower carrier, its open directions ``m``, its ``c = u``, the reduced
-#: drops ``g{d}`` toward its open carriers, the largest ``top``, ``cut = top - eps`` and the
-#: number ``steep`` of carriers within ``eps`` of it; any other node is skipped.
+#: Where a template has ``#CARRIERS`` (in a loop over the nodes ``i`` of row ``k`` of ``u``,
+#: with the node's open directions in ``m``): an active node that has a lower carrier, its
+#: ``c = u``, the reduced drops ``g{d}`` toward its open carriers, the largest ``top``,
+#: ``cut = top - eps`` and the number ``steep`` of carriers within ``eps`` of it; any other
+#: node is skipped.
 _CARRIERS = '''
         if kinds[k, i] != ACTIVE:
             continue
-        m = opn[k, i]
         c = u[k, i]
         @t g{d} = (c - u[k + {dk}, i + {di}]) * {invh} if m & {bit} else -np.inf
         @tmax top = g
@@ -180,6 +180,7 @@ def _transport_row(u, vs, kinds, opn, eps, rate, cap, edges, k):
     for i in range(nx):
         if vs[k, i] == 0.0:
             continue  # it sends nothing (the fluxes were set to 0)
+        m = opn[k, i]
         #CARRIERS
         #PAIR
         base = rate * vs[k, i]

@@ -72,14 +72,15 @@ class PaperDiscrete:
         # the stable step's two estimates of the new standing layer, its v* (the step's: the
         # step writes it before reading it), per-row maxima, and on a stencil of 8 or 16
         # directions the splitting coefficients of both estimates (the first pair also the
-        # step's) and each row's span of nodes where v > 0
+        # step's) and each row's spans: of nodes where v > 0, where the estimate with dt -> 0
+        # is not u, where the first pair holds the shares of u (kernels/stencil_paper.py)
         marks: tuple[np.ndarray, ...] = ()
         if grid.ndim == 2 and self.stencil.count > 4:  # and the stencil's kernels
             self.kernels = stencil_codegen.load(params.directions)
             shares = (2, *grid.shape)  # toward the lower and the higher of two directions
             marks = (np.zeros(grid.shape, np.uint32), np.zeros(shares),
                      np.zeros(grid.shape, np.uint32), np.zeros(shares),
-                     np.zeros((grid.shape[0], 2), np.int64))
+                     np.zeros((grid.shape[0], 6), np.int64))
         self._scratch = (np.zeros(grid.shape), np.zeros(grid.shape), self._vs, self._rows,
                          *marks)
 
@@ -130,7 +131,7 @@ class PaperDiscrete:
                 self.kernels.step_paper(
                     u, v, f, self._kinds, self.open_directions, dt, self.grid.dx, p.alpha,
                     p.beta, p.gamma, u_out, v_out, self._vs, self._rows, *self._scratch[4:6],
-                    self._scratch[8],
+                    self._scratch[8], False,
                 )
             )
         if u.ndim == 2:
