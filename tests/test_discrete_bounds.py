@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import random_grid, random_state, random_state_2d
+from grainflow import threads
 from grainflow.grids import ACTIVE, WALL, Grid1D
 from grainflow.kernels import checks, rates
 from grainflow.models.base import TIE_RTOL, Params
@@ -280,10 +281,13 @@ def test_a_step_hands_its_steepest_drops_and_shares_on_bit_for_bit(rng, directio
         reused = ker.rate_paper(ua, ub, vn, kinds, opn, grid.dx, p.alpha, rows, ma, sa, mb, sb,
                                 span)
         ma_r, sa_r = ma.copy(), sa.copy()
-        span[:, 4], span[:, 5] = grid.shape[1], -1
-        afresh = ker.rate_paper(ua, ub, vn, kinds, opn, grid.dx, p.alpha, rows, ma, sa, mb, sb,
-                                span)
-        assert reused == afresh
+        afresh = []
+        for count in (1, 2):  # and on either number of threads
+            span[:, 4], span[:, 5] = grid.shape[1], -1
+            with threads.using(count):
+                afresh.append(ker.rate_paper(ua, ub, vn, kinds, opn, grid.dx, p.alpha, rows, ma,
+                                             sa, mb, sb, span))
+        assert afresh == [reused] * 2
         for k in range(grid.shape[0]):  # the shares the rate reads: within two of v != 0
             near = [kk for kk in range(max(k - 2, 0), min(k + 3, grid.shape[0]))
                     if span[kk, 1] >= 0]

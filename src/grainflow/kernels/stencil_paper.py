@@ -68,6 +68,16 @@ def _steepest(u, m, k, i):
 
 
 @njit(cache=True, inline="always")
+def _open_steepest(u, opn, k, i):
+    """:func:`_steepest` of active node ``(k, i)``, compiled without the tests of the
+    directions where all are open (most nodes)."""
+    m = opn[k, i]
+    if m == OPEN_ALL:
+        return _steepest(u, OPEN_ALL, k, i)
+    return _steepest(u, m, k, i)
+
+
+@njit(cache=True, inline="always")
 def _conversion(u, opn, k, i, vi, alpha, dx):
     """What a flat node or cavity converts: all of ``vi``, up to the lowest ceiling
     ``min_d (u_d + alpha*h_d*dx)``."""
@@ -100,7 +110,7 @@ def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k
             vs[k, i] = 0.0
             continue
         # the estimates of the step rate left the steepest drop in vs (read before written)
-        top = vs[k, i] if known else _steepest(u, opn[k, i], k, i)
+        top = vs[k, i] if known else _open_steepest(u, opn, k, i)
         c = u[k, i]
         vi = v[k, i]
         if top > eps:
@@ -130,7 +140,7 @@ def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, sp
             ua[k, i] = u[k, i]
             ub[k, i] = u[k, i]
             continue
-        top = _steepest(u, opn[k, i], k, i)
+        top = _open_steepest(u, opn, k, i)
         tops[k, i] = top
         c = u[k, i]
         vi = v[k, i]
