@@ -137,7 +137,9 @@ def test_the_map_renders_the_slider_moves_it_and_the_hover_reads_the_layers(
         assert before.startswith("data:image/png") and tab.evaluate(_ACTIVE) == 6
         _slide_to_start(tab)
         tab.wait_for(f"{_ACTIVE} === 0")
-        tab.wait_for(f"{image} !== {json.dumps(before)}")
+        # the map is drawn again: its image is replaced (and for a moment not there)
+        tab.wait_for("(() => { const e = document.querySelector('.heatmaplayer image'); "
+                     f"return e !== null && e.getAttribute('href') !== {json.dumps(before)}; }})()")
         box = json.loads(tab.evaluate(
             "JSON.stringify(document.querySelector('.heatmaplayer image')"
             ".getBoundingClientRect())"))
