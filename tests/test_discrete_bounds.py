@@ -283,7 +283,7 @@ def test_a_step_hands_its_steepest_drops_and_shares_on_bit_for_bit(rng, directio
         ma_r, sa_r = ma.copy(), sa.copy()
         afresh = []
         for count in (1, 2):  # and on either number of threads
-            span[:, 4], span[:, 5] = grid.shape[1], -1
+            ker.forget_shares(span, grid.shape[1])
             with threads.using(count):
                 afresh.append(ker.rate_paper(ua, ub, vn, kinds, opn, grid.dx, p.alpha, rows, ma,
                                              sa, mb, sb, span))

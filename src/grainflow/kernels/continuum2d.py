@@ -26,13 +26,20 @@ summed per row, then in row order.
 
 from __future__ import annotations
 
+import textwrap
 from typing import Any
 
 import numpy as np
 from numba import njit, prange
 
 from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
-from grainflow.kernels.gradient2d import axis_drop, edge_drop, slope
+from grainflow.kernels.gradient2d import (
+    DIRECTIONS,
+    SLOPE_IMPORTS,
+    axis_drop,
+    edge_drop,
+    slope_source,
+)
 
 __all__ = ["HK_STAGE", "MODIFIED_STAGE", "hk_tendency", "modified_tendency", "reach",
            "transport_rate", "unfolded"]
@@ -41,131 +48,109 @@ _AXES = np.array([0, 2, 4, 6], dtype=np.int64)  # E, N, W, S in gradient2d.DIREC
 _DK = np.array([0, 1, 0, -1], dtype=np.int64)
 _DI = np.array([1, 0, -1, 0], dtype=np.int64)
 
-
-@njit(cache=True, inline="always")
-def _exchange(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
-              reach: np.ndarray, k: int, i: int, dx: float, alpha: float, gamma: float,
-              gradient: int) -> float:
-    """``gamma*reach*max(alpha - G, 0)*v`` at the active node ``(k, i)``.
-
-    ``reach`` is 1 except at a node whose link to a sink ends on the table's edge within a
-    cell, where it is the shortest such link over ``dx`` (:func:`reach`): a forward Euler
-    stage with ``dt*gamma*max v <= dx`` then lifts no node above the critical slope toward
-    the edge.
-    """
-    g = slope(u, kinds, edges, k, i, dx, gradient)
-    return gamma * reach[k, i] * max(alpha - g, 0.0) * v[k, i]
-
-
-@njit(cache=True, inline="always")
-def _hk_node(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
-             reach: np.ndarray, k: int, i: int, dx: float, alpha: float, beta: float,
-             gamma: float, gradient: int, out: float) -> tuple[float, float, float]:
-    """``(du, dv, out)`` of HK at the active node ``(k, i)``; the fluxes into sinks are added
-    to ``out`` (one by one, so that a row's sum does not depend on how it is cut up).
-
-    The flux through the face between a node and its neighbour is ``beta*drop/dx*v_up`` (per
-    unit length of face), ``drop = u - u_nb`` (``u/theta`` toward a sink), ``v_up`` taken on
-    the higher side; ``dv = -sum(fluxes)/dx - du + f``.
-    """
-    du = _exchange(u, v, kinds, edges, reach, k, i, dx, alpha, gamma, gradient)
-    inv = 1.0 / dx
-    vc = v[k, i]
-    net = 0.0
-    for a in range(4):
-        kn, i_n = k + _DK[a], i + _DI[a]
-        kind = kinds[kn, i_n]
-        if kind == WALL:
-            continue
-        g = edge_drop(u, kinds, edges, k, i, _AXES[a]) * inv
-        if g > 0.0:
-            q = beta * g * vc
-            net += q
-            if kind == SINK:
-                out += q
+#: The fused SSP stage of a model (see :data:`HK_STAGE`), written out for it: at each active
+#: node of a row (``{name}_row``) the slope (``#SLOPE``,
+#: :func:`grainflow.kernels.gradient2d.slope_source`) into ``G``, the exchange ``du =
+#: gamma*reach*max(alpha - G, 0)*v`` (``reach``: :func:`reach`), then the model's transport
+#: (``#NODE``) into ``dv``, adding what it sends into sinks to ``out_row`` one face at a time
+#: (so that a row's sum does not depend on how it is cut up); the rows in parallel, their
+#: outflows summed in row order.
+_STAGE = """\
+@njit(cache=True)
+def {name}_row(a, b, dt, u0, v0, u, v, f, kinds, edges, reach, dx, alpha, beta, gamma,
+               gradient, u_out, v_out, raw, k):
+    nx = u.shape[1]
+    out_row = 0.0
+    for i in range(nx):
+        if kinds[k, i] != ACTIVE:
+            du = dv = 0.0
         else:
-            net += beta * g * v[kn, i_n]  # inflow from a higher neighbour
-    return du, -net * inv - du + f[k, i], out
+#SLOPE
+            du = gamma * reach[k, i] * max(alpha - G, 0.0) * v[k, i]
+#NODE
+        if raw:
+            u_out[k, i] = du
+            v_out[k, i] = dv
+        else:
+            u_out[k, i] = a * u0[k, i] + b * (u[k, i] + dt * du)
+            v_out[k, i] = a * v0[k, i] + b * (v[k, i] + dt * dv)
+    return out_row
 
 
-@njit(cache=True, inline="always")
-def _modified_node(u: np.ndarray, v: np.ndarray, f: np.ndarray, kinds: np.ndarray,
-                   edges: np.ndarray, reach: np.ndarray, k: int, i: int, dx: float,
-                   alpha: float, beta: float, gamma: float, gradient: int, out: float
-                   ) -> tuple[float, float, float]:
-    """``(du, dv, out)`` of the modified model at the active node ``(k, i)``; ``drop*v`` over
-    each face toward a sink is added to ``out``.
-
-    ``dv = beta/dx**2 * sum_nb rise_nb*(v_nb - v) - du + f`` over the neighbours higher by
-    more than ``eps = TIE_RTOL*alpha*dx``; at a node no neighbour is higher than,
-    ``dv = -beta/dx**2 * sum(drops)*v - du + f``.
-    """
-    du = _exchange(u, v, kinds, edges, reach, k, i, dx, alpha, gamma, gradient)
-    c = beta / (dx * dx)
-    eps = TIE_RTOL * alpha * dx
-    vc = v[k, i]
-    acc = 0.0
-    fed = False
-    drops = 0.0
-    for a in range(4):
-        kn, i_n = k + _DK[a], i + _DI[a]
-        kind = kinds[kn, i_n]
-        if kind == WALL:
-            continue
-        d = edge_drop(u, kinds, edges, k, i, _AXES[a])
-        if d < -eps:
-            fed = True
-            acc -= d * (v[kn, i_n] - vc)
-        elif d > 0.0:
-            drops += d
-            if kind == SINK:
-                out += d * vc
-    if not fed:
-        acc = -drops * vc
-    return du, c * acc - du + f[k, i], out
-
-
-@njit(cache=True, inline="always")
-def _outflow(hk: bool, rows: np.ndarray, dx: float, beta: float) -> float:
-    """The outflow rate from the per-row sums of a node function's ``out``, in row order."""
+@njit(cache=True, parallel=True)
+def {name}(a, b, dt, u0, v0, u, v, f, kinds, edges, reach, dx, alpha, beta, gamma, gradient,
+           u_out, v_out, rows, raw):
+    ny = u.shape[0]
+    for k in prange(ny):
+        rows[k] = {name}_row(a, b, dt, u0, v0, u, v, f, kinds, edges, reach, dx, alpha, beta,
+                             gamma, gradient, u_out, v_out, raw, np.int64(k))
     total = 0.0
-    for k in range(rows.shape[0]):
+    for k in range(ny):
         total += rows[k]
-    return total * dx if hk else beta * total
+    return {outflow}
+"""
+
+#: HK's transport at an active node: the flux through the face toward axis neighbour ``d`` is
+#: ``beta*drop/dx*v_up`` (per unit length of face), ``drop = u - u_d`` (``u/theta`` toward a
+#: sink, from ``c = u[k, i]``), ``v_up`` taken on the higher side; ``dv = -sum(fluxes)/dx - du
+#: + f``. A face toward a wall carries nothing.
+_HK_NODE = ("inv = 1.0 / dx\nvc = v[k, i]\nnet = 0.0\n", """\
+kind = kinds[{k1}, {i1}]
+if kind != WALL:
+    gf = (c / edges[{d}, k, i] if kind == SINK else c - u[{k1}, {i1}]) * inv
+    if gf > 0.0:
+        q = beta * gf * vc
+        net += q
+        if kind == SINK:
+            out_row += q
+    else:
+        net += beta * gf * v[{k1}, {i1}]  # inflow from a higher neighbour
+""", "dv = -net * inv - du + f[k, i]\n", "total * dx")
+
+#: The modified model's transport at an active node: ``dv = beta/dx**2 * sum_d rise_d*(v_d -
+#: v) - du + f`` over the axis neighbours higher by more than ``eps = TIE_RTOL*alpha*dx``; at a
+#: node no neighbour is higher than, ``dv = -beta/dx**2 * sum(drops)*v - du + f``; ``drop*v``
+#: over each face toward a sink goes to ``out_row``. A face toward a wall is ignored.
+_MODIFIED_NODE = ("coef = beta / (dx * dx)\neps = TIE_RTOL * alpha * dx\nvc = v[k, i]\n"
+                  "acc = 0.0\nfed = False\ndrops = 0.0\n", """\
+kind = kinds[{k1}, {i1}]
+if kind != WALL:
+    dd = c / edges[{d}, k, i] if kind == SINK else c - u[{k1}, {i1}]
+    if dd < -eps:
+        fed = True
+        acc -= dd * (v[{k1}, {i1}] - vc)
+    elif dd > 0.0:
+        drops += dd
+        if kind == SINK:
+            out_row += dd * vc
+""", "if not fed:\n    acc = -drops * vc\ndv = coef * acc - du + f[k, i]\n", "beta * total")
 
 
-def _stage_of(node: Any, hk: bool) -> Any:
-    """The fused SSP stage of a model, a loop over the table of its node function ``node``,
-    compiled for that model alone; with ``raw``, the model's tendency instead.
+def _stage_source(name: str, node: tuple[str, str, str, str]) -> str:
+    """:data:`_STAGE` written out for the model of ``node`` (its opening lines, its face
+    written out for the four axes, its closing lines, its outflow from the rows' sum)."""
+    opening, face, closing, outflow = node
+    lines = opening
+    for d in (0, 2, 4, 6):  # E, N, W, S: the order of the sums
+        dk, di = DIRECTIONS[d]
+        k1 = "k" if dk == 0 else f"k + {dk}" if dk > 0 else f"k - {-dk}"
+        i1 = "i" if di == 0 else f"i + {di}" if di > 0 else f"i - {-di}"
+        lines += face.format(d=d, k1=k1, i1=i1)
+    lines += closing
+    text = _STAGE.format(name=name, outflow=outflow)
+    text = text.replace("#SLOPE\n", slope_source("G", " " * 12))
+    return text.replace("#NODE\n", textwrap.indent(lines, " " * 12))
 
-    The tendency is the same kernel (with ``raw`` it writes ``du``, ``dv`` into ``u_out``,
-    ``v_out``), so that the two are compiled once: each takes numba about a minute."""
 
-    @njit(cache=True, parallel=True)
-    def stage(a: float, b: float, dt: float, u0: np.ndarray, v0: np.ndarray, cu: np.ndarray,
-              cv: np.ndarray, f: np.ndarray, kinds: np.ndarray, edges: np.ndarray,
-              reach: np.ndarray, dx: float, alpha: float, beta: float, gamma: float,
-              gradient: int, u_out: np.ndarray, v_out: np.ndarray, rows: np.ndarray,
-              raw: bool) -> float:
-        ny, nx = cu.shape
-        for k in prange(ny):
-            out_row = 0.0
-            for i in range(nx):
-                if kinds[k, i] != ACTIVE:
-                    du = dv = 0.0
-                else:
-                    du, dv, out_row = node(cu, cv, f, kinds, edges, reach, k, i, dx, alpha,
-                                           beta, gamma, gradient, out_row)
-                if raw:
-                    u_out[k, i] = du
-                    v_out[k, i] = dv
-                else:
-                    u_out[k, i] = a * u0[k, i] + b * (cu[k, i] + dt * du)
-                    v_out[k, i] = a * v0[k, i] + b * (cv[k, i] + dt * dv)
-            rows[k] = out_row
-        return _outflow(hk, rows, dx, beta)
+def _stages() -> tuple[Any, Any]:
+    from grainflow.kernels import written
 
-    return stage
+    text = ('"""The fused SSP stages of the 2-D continuum models, written out by\n'
+            'grainflow.kernels.continuum2d (do not edit)."""\n\n'
+            f"{SLOPE_IMPORTS}\n\n{_stage_source('hk_stage', _HK_NODE)}\n\n"
+            f"{_stage_source('modified_stage', _MODIFIED_NODE)}")
+    module = written.load("continuum2d", text)
+    return module.hk_stage, module.modified_stage
 
 
 @njit("boolean(boolean)", cache=True)
@@ -175,15 +160,19 @@ def unfolded(flag: bool) -> bool:
     return flag
 
 
-#: The fused SSP stage of each model, HK's and the modified model's: ``y_out = a*y0 + b*(y +
-#: dt*L(y))``, ``L`` the model's tendency at ``y``, in one pass (the arithmetic of
-#: :func:`hk_tendency` or :func:`modified_tendency` followed by
-#: :func:`grainflow.kernels.stages.ssp_stage`); ``u_out``, ``v_out`` must not be ``cu``, ``cv``
+#: The fused SSP stage of each model, HK's and the modified model's, ``(a, b, dt, u0, v0, u,
+#: v, f, kinds, edges, reach, dx, alpha, beta, gamma, gradient, u_out, v_out, rows, raw)``:
+#: ``y_out = a*y0 + b*(y + dt*L(y))``, ``L`` the model's tendency at ``y = (u, v)``, in one
+#: pass (the arithmetic of :func:`hk_tendency` or :func:`modified_tendency` followed by
+#: :func:`grainflow.kernels.stages.ssp_stage`); ``u_out``, ``v_out`` must not be ``u``, ``v``
 #: (they may be ``u0``, ``v0``, read at the node only). Returns the outflow rate of ``y``. The
 #: last argument ``raw`` (pass it through :func:`unfolded`): write the tendency instead. The
 #: compiled loop calls its own model's only, as a choice at run time would compile both.
-HK_STAGE = _stage_of(_hk_node, True)
-MODIFIED_STAGE = _stage_of(_modified_node, False)
+#: Written out for each model (:data:`_STAGE`), a row of nodes a function of its own: numba
+#: compiles it in 7 s, where the loop of inlined node and slope functions took it 48 s (its
+#: parallel transformation copies the whole body of the loop at every pass), and it runs as
+#: fast (about 55 ms a pass over 1025^2 nodes on one thread, either way; docs/performance.md).
+HK_STAGE, MODIFIED_STAGE = _stages()
 
 
 @njit(cache=True)

@@ -48,17 +48,15 @@ the rolling layer collects into. Toward a wall there is no slope (the direction 
 from __future__ import annotations
 
 import math
+import textwrap
 
 import numpy as np
 from numba import njit
 
-from grainflow.kernels.constants import ACTIVE, SINK, WALL
+from grainflow.kernels.constants import SINK, WALL
 
-# These functions are inlined into the kernels of grainflow.kernels.continuum2d, whose numba
-# cache is keyed on that file: after editing this one, remove the cached kernels
-# (src/grainflow/kernels/__pycache__/continuum2d.*.nb[ic]) or they keep the old code.
-
-__all__ = ["AXIS", "DIRECTIONS", "NORM", "SQRT2", "axis_drop", "edge_drop", "slope"]
+__all__ = ["AXIS", "DIRECTIONS", "NORM", "SQRT2", "axis_drop", "edge_drop", "slope",
+           "slope_source"]
 
 #: The two ways to take ``G`` (see the module notes).
 NORM, AXIS = 0, 1
@@ -70,15 +68,6 @@ SQRT2 = math.sqrt(2.0)
 DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
 _DK = np.array([d[0] for d in DIRECTIONS], dtype=np.int64)
 _DI = np.array([d[1] for d in DIRECTIONS], dtype=np.int64)
-
-
-@njit(cache=True, inline="always")
-def _limited(a: float, b: float) -> float:
-    """The limited second difference: ``2*a*b/(a + b)`` (van Leer's harmonic mean) when ``a``
-    and ``b`` have the same sign, else 0."""
-    if a * b > 0.0:
-        return 2.0 * a * b / (a + b)
-    return 0.0
 
 
 @njit(cache=True, inline="always")
@@ -102,43 +91,6 @@ def edge_drop(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: in
 
 
 @njit(cache=True, inline="always")
-def _ray(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int, d: int
-         ) -> float:
-    """Downward slope (times ``dx``) along direction ``d``, second order where the stencil
-    stays on the table; NaN toward a wall."""
-    dk, di = _DK[d], _DI[d]
-    kn, i_n = k + dk, i + di
-    kind = kinds[kn, i_n]
-    h = 1.0 if d % 2 == 0 else SQRT2
-    if kind == WALL:
-        return np.nan
-    c = u[k, i]
-    if kind == SINK:
-        return c / (edges[d, k, i] * h)
-    un = u[kn, i_n]
-    drop = c - un
-    # an active node is never on the border, so the node beyond it and the opposite one exist
-    if kinds[kn + dk, i_n + di] == ACTIVE and kinds[k - dk, i - di] == ACTIVE:
-        drop += 0.5 * _limited(c - 2.0 * un + u[kn + dk, i_n + di],
-                               u[k - dk, i - di] - 2.0 * c + un)
-    return drop / h
-
-
-@njit(cache=True, inline="always")
-def _octant(sa: float, sg: float) -> float:
-    """Steepest descent (times ``dx``) of the plane with downward slopes ``sa`` along an axis
-    and ``sg`` along the diagonal beside it, within the octant between them."""
-    if math.isnan(sa):
-        return 0.0 if math.isnan(sg) else sg
-    if math.isnan(sg):
-        return sa
-    q = SQRT2 * sg - sa
-    if sa > 0.0 and 0.0 <= q <= sa:
-        return math.sqrt(sa * sa + q * q)
-    return sa if sa > sg else sg
-
-
-@njit(cache=True, inline="always")
 def axis_drop(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int) -> float:
     """The steepest first-order axis drop at node ``(k, i)``, ``>= 0`` (``G`` of ``AXIS``
     times ``dx``, and a lower bound of ``G`` under ``NORM``)."""
@@ -146,22 +98,123 @@ def axis_drop(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: in
                _edge_drop(u, kinds, edges, k, i, 4), _edge_drop(u, kinds, edges, k, i, 6))
 
 
-@njit(cache=True, inline="always")
-def slope(u: np.ndarray, kinds: np.ndarray, edges: np.ndarray, k: int, i: int, dx: float,
-          gradient: int) -> float:
-    """``G`` at the active node ``(k, i)`` (see the module notes), ``>= 0``."""
-    g = axis_drop(u, kinds, edges, k, i)  # AXIS, and the floor of NORM
-    if gradient == AXIS:
-        return g / dx
-    s0 = _ray(u, kinds, edges, k, i, 0)
-    s1 = _ray(u, kinds, edges, k, i, 1)
-    s2 = _ray(u, kinds, edges, k, i, 2)
-    s3 = _ray(u, kinds, edges, k, i, 3)
-    s4 = _ray(u, kinds, edges, k, i, 4)
-    s5 = _ray(u, kinds, edges, k, i, 5)
-    s6 = _ray(u, kinds, edges, k, i, 6)
-    s7 = _ray(u, kinds, edges, k, i, 7)
-    g = max(g, _octant(s0, s1), _octant(s0, s7), _octant(s2, s1), _octant(s2, s3))
-    g = max(g, _octant(s4, s3), _octant(s4, s5), _octant(s6, s5), _octant(s6, s7))
-    return g / dx
+# The slope is source, written out with each direction's offsets as constants
+# (slope_source), that the continuum models' kernels take as it is: numba compiles a stage with
+# it in a few seconds, where the same stage made of small inlined functions over arrays of
+# offsets took it most of a minute (numba copies a function's IR at each place it inlines it).
 
+#: The first-order drop ``e{d}`` toward axis ``d`` (``u/theta`` toward a sink, ``-inf`` toward
+#: a wall), from the node's ``c = u[k, i]``.
+_AXIS_DROP = """\
+kind = kinds[{k1}, {i1}]
+if kind == WALL:
+    e{d} = -np.inf
+elif kind == SINK:
+    e{d} = c / edges[{d}, k, i]
+else:
+    e{d} = c - u[{k1}, {i1}]
+"""
+
+#: The downward slope ``s{d}`` (times ``dx``) along direction ``d``: the upwind difference plus
+#: half van Leer's harmonic mean of the two second differences (0 where their signs differ),
+#: the correction left out where the stencil leaves the table; toward a sink ``u/(theta*h)``,
+#: NaN toward a wall. An active node is never on the border, so the nodes two away along
+#: ``d`` and one back exist.
+_RAY = """\
+kind = kinds[{k1}, {i1}]
+if kind == WALL:
+    s{d} = np.nan
+elif kind == SINK:
+    s{d} = c / (edges[{d}, k, i] * {h})
+else:
+    un = u[{k1}, {i1}]
+    drop = c - un
+    if kinds[{k2}, {i2}] == ACTIVE and kinds[{kb}, {ib}] == ACTIVE:
+        la = c - 2.0 * un + u[{k2}, {i2}]
+        lb = u[{kb}, {ib}] - 2.0 * c + un
+        drop += 0.5 * (2.0 * la * lb / (la + lb) if la * lb > 0.0 else 0.0)
+    s{d} = drop / {h}
+"""
+
+#: The steepest descent ``o{j}`` (times ``dx``) of the plane with downward slopes ``sa``
+#: along an axis and ``sg`` along the diagonal beside it, within the octant between them.
+_OCTANT = """\
+if math.isnan({sa}):
+    o{j} = 0.0 if math.isnan({sg}) else {sg}
+elif math.isnan({sg}):
+    o{j} = {sa}
+else:
+    q = SQRT2 * {sg} - {sa}
+    if {sa} > 0.0 and 0.0 <= q <= {sa}:
+        o{j} = math.sqrt({sa} * {sa} + q * q)
+    else:
+        o{j} = {sa} if {sa} > {sg} else {sg}
+"""
+
+#: The eight octants, ``(axis, diagonal)``, in the order their maxima are taken.
+_OCTANTS = ((0, 1), (0, 7), (2, 1), (2, 3), (4, 3), (4, 5), (6, 5), (6, 7))
+
+
+def _at(base: str, offset: int) -> str:
+    return base if offset == 0 else f"{base} + {offset}" if offset > 0 else f"{base} - {-offset}"
+
+
+def _offsets(d: int) -> dict[str, str]:
+    dk, di = DIRECTIONS[d]
+    return {"d": str(d), "h": "1.0" if d % 2 == 0 else "SQRT2",
+            "k1": _at("k", dk), "i1": _at("i", di), "k2": _at("k", 2 * dk),
+            "i2": _at("i", 2 * di), "kb": _at("k", -dk), "ib": _at("i", -di)}
+
+
+def slope_source(target: str, indent: str) -> str:
+    """The source that sets ``target`` to ``G`` at the active node ``(k, i)`` (see the module
+    notes), ``>= 0``, from ``u, kinds, edges, dx, gradient``, each line after ``indent``.
+
+    It also leaves ``c = u[k, i]`` and ``kind``, ``e*``, ``s*``, ``o*``, ``q``, ``un``,
+    ``drop``, ``la``, ``lb`` set. The module that takes it imports ``math``, ``numpy as np``,
+    ``ACTIVE``, ``SINK``, ``WALL``, ``AXIS`` and ``SQRT2``."""
+    lines = ["c = u[k, i]"]
+    for d in (0, 2, 4, 6):
+        lines += _AXIS_DROP.format(**_offsets(d)).splitlines()
+    lines.append("g = max(0.0, e0, e2, e4, e6)")  # AXIS, and the floor of NORM
+    lines.append("if gradient != AXIS:")
+    inner: list[str] = []
+    for d in range(8):
+        inner += _RAY.format(**_offsets(d)).splitlines()
+    for j, (a, b) in enumerate(_OCTANTS):
+        inner += _OCTANT.format(j=j, sa=f"s{a}", sg=f"s{b}").splitlines()
+    inner.append("g = max(g, o0, o1, o2, o3)")
+    inner.append("g = max(g, o4, o5, o6, o7)")
+    lines += ["    " + line for line in inner]
+    lines.append(f"{target} = g / dx")
+    return textwrap.indent("\n".join(lines), indent) + "\n"
+
+
+#: The imports of a module that takes :func:`slope_source`.
+SLOPE_IMPORTS = """\
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
+from grainflow.kernels.gradient2d import AXIS, SQRT2
+"""
+
+
+def _written_slope() -> object:
+    from grainflow.kernels import written
+
+    text = (f'"""``G`` of grainflow.kernels.gradient2d, written out (do not edit)."""\n\n'
+            f"{SLOPE_IMPORTS}\n\n"
+            '@njit(cache=True, inline="always")\n'
+            "def slope(u, kinds, edges, k, i, dx, gradient):\n"
+            f"{slope_source('out', '    ')}"
+            "    return out\n")
+    return written.load("slope2d", text).slope
+
+
+#: ``slope(u, kinds, edges, k, i, dx, gradient)``: ``G`` at the active node ``(k, i)`` (see the
+#: module notes), ``>= 0``; :func:`slope_source` as a function of its own, for a kernel that
+#: calls it (the continuum models' kernels take the source itself).
+slope = _written_slope()

@@ -187,9 +187,10 @@ def _entry(code: int, with_program: int = 0) -> Any:
         swapped = ledger[7] != 0.0
         dx, alpha = prm[0], prm[1]
         vmax = -1.0  # max v of the state, once known: from the check of the step that made it
-        if code == PAPER_8 or code == PAPER_16:  # no shares of this u are known yet
-            ws[10][:, 4] = u.shape[1]
-            ws[10][:, 5] = -1
+        if code == PAPER_8:  # no shares of this u are known yet
+            S8.forget_shares(ws[10], u.shape[1])
+        elif code == PAPER_16:
+            S16.forget_shares(ws[10], u.shape[1])
         known = False  # whether the step rate's estimates left the steepest drops in vs
         status = LIMIT
         while True:

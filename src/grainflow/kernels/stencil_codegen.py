@@ -7,7 +7,7 @@ for the steepest drop over four directions on 1024^2 nodes; the compiler unrolls
 :func:`load` writes it out for one stencil — every line that begins with ``@d`` once per
 direction, every line that begins with ``@f`` once per forward direction, with the direction's
 constants in place of the names in braces — into a module of its own in the per-user cache
-folder, which it then imports (numba caches the compiled kernels beside it, as for any module).
+folder, which it then imports (:mod:`grainflow.kernels.written`).
 The arithmetic is that of the templates, operation for operation, whatever the stencil.
 
 Lines that begin with ``@t`` are written out once per carrier (a direction that carries rolling
@@ -37,10 +37,7 @@ against 16).
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import os
-import sys
+import functools
 from pathlib import Path
 from types import ModuleType
 
@@ -153,32 +150,13 @@ def module_source(count: int) -> str:
     return head + "\n\n" + "\n\n".join(expand(body, count) for body in t.TEMPLATES)
 
 
-_LOADED: dict[int, ModuleType] = {}
-
-
+@functools.cache
 def load(count: int) -> ModuleType:
-    """The kernels of the stencil of ``count`` directions, written out and imported once."""
-    if count in _LOADED:
-        return _LOADED[count]
-    from grainflow.kernels import cache_dir
+    """The kernels of the stencil of ``count`` directions, written out and imported once
+    (:func:`grainflow.kernels.written.load`)."""
+    from grainflow.kernels import written
 
-    text = module_source(count)
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    folder = cache_dir() / "stencils"
-    path = folder / f"stencil{count}_{digest}.py"
-    if not path.exists() or path.read_text() != text:
-        folder.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)  # atomic: two runs at once write the same text
-    name = f"grainflow_stencil{count}_{digest}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    _LOADED[count] = module
-    return module
+    return written.load(f"stencil{count}", module_source(count))
 
 
 def path_of(count: int) -> Path:

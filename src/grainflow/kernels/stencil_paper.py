@@ -175,6 +175,16 @@ def estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, span):
                        np.int64(k))
 
 
+@njit(cache=True)
+def forget_shares(span, nx):
+    """Mark no splitting coefficients of the standing layer as known to :func:`rate_paper`
+    (``span[:, 4:6] = nx, -1``): before the first step of a state, or a rate of a state that
+    the last step did not make."""
+    for k in range(span.shape[0]):
+        span[k, 4] = nx
+        span[k, 5] = -1
+
+
 @njit(cache=True, inline="always")
 def _reach(span, k, rows, pad, ny, nx, col):
     """The nodes of row ``k`` within ``rows`` rows and ``pad`` columns of one where ``v != 0``
@@ -321,9 +331,9 @@ def rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, mask_a, share_a, mask_b, 
     shares it reads within two: the shares of the estimates are worked out there only, the
     rates of the nodes there only. ``mask_a, share_a`` already hold the shares of ``u`` at
     nodes ``span[k, 4]`` to ``span[k, 5]`` of row ``k`` (the last step's, of what is now ``u``:
-    :func:`step_paper`; ``nx, -1``: none), and ``ua`` is ``u`` but within ``span[:, 2:4]``;
-    a node's shares read it and its eight neighbours, so they are worked out again only
-    where it or a neighbour is not, the same to the last bit."""
+    :func:`step_paper`; ``nx, -1``: none, :func:`forget_shares`), and ``ua`` is ``u`` but
+    within ``span[:, 2:4]``; a node's shares read it and its eight neighbours, so they are
+    worked out again only where it or a neighbour is not, the same to the last bit."""
     ny, nx = ua.shape
     eps = TIE_RTOL * alpha * dx
     for k in prange(ny):

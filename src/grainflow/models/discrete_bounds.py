@@ -49,7 +49,7 @@ def paper_transport_rate(
     if u.ndim == 2 and st is not None and st.count > 4:
         kinds, opn, kernels = model._kinds, model.open_directions, model.kernels
         span = marks[-1]
-        span[:, 4], span[:, 5] = u.shape[1], -1  # no shares of this u are known
+        kernels.forget_shares(span, u.shape[1])  # no shares of this u are known
         kernels.estimates(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, vs, span)
         return float(kernels.rate_paper(ua, ub, v, kinds, opn, dx, alpha, rows, *marks))
     if u.ndim == 2:
