@@ -34,10 +34,10 @@ from numba import njit, prange
 
 from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 from grainflow.kernels.gradient2d import (
-    DIRECTIONS,
     SLOPE_IMPORTS,
     axis_drop,
     edge_drop,
+    offsets,
     slope_source,
 )
 
@@ -51,10 +51,12 @@ _DI = np.array([1, 0, -1, 0], dtype=np.int64)
 #: The fused SSP stage of a model (see :data:`HK_STAGE`), written out for it: at each active
 #: node of a row (``{name}_row``) the slope (``#SLOPE``,
 #: :func:`grainflow.kernels.gradient2d.slope_source`) into ``G``, the exchange ``du =
-#: gamma*reach*max(alpha - G, 0)*v`` (``reach``: :func:`reach`), then the model's transport
-#: (``#NODE``) into ``dv``, adding what it sends into sinks to ``out_row`` one face at a time
-#: (so that a row's sum does not depend on how it is cut up); the rows in parallel, their
-#: outflows summed in row order.
+#: gamma*reach*max(alpha - G, 0)*v`` (``reach``, :func:`reach`, is below 1 only where a link to
+#: a sink ends on the table's edge within a cell: a forward Euler stage with ``dt*gamma*max v
+#: <= dx`` then lifts no node above the critical slope toward the edge), then the model's
+#: transport (``#NODE``) into ``dv``, adding what it sends into sinks to ``out_row`` one face
+#: at a time (so that a row's sum does not depend on how it is cut up); the rows in parallel,
+#: their outflows summed in row order.
 _STAGE = """\
 @njit(cache=True)
 def {name}_row(a, b, dt, u0, v0, u, v, f, kinds, edges, reach, dx, alpha, beta, gamma,
@@ -132,10 +134,7 @@ def _stage_source(name: str, node: tuple[str, str, str, str]) -> str:
     opening, face, closing, outflow = node
     lines = opening
     for d in (0, 2, 4, 6):  # E, N, W, S: the order of the sums
-        dk, di = DIRECTIONS[d]
-        k1 = "k" if dk == 0 else f"k + {dk}" if dk > 0 else f"k - {-dk}"
-        i1 = "i" if di == 0 else f"i + {di}" if di > 0 else f"i - {-di}"
-        lines += face.format(d=d, k1=k1, i1=i1)
+        lines += face.format(**offsets(d))
     lines += closing
     text = _STAGE.format(name=name, outflow=outflow)
     text = text.replace("#SLOPE\n", slope_source("G", " " * 12))

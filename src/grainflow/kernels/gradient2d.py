@@ -55,8 +55,8 @@ from numba import njit
 
 from grainflow.kernels.constants import SINK, WALL
 
-__all__ = ["AXIS", "DIRECTIONS", "NORM", "SQRT2", "axis_drop", "edge_drop", "slope",
-           "slope_source"]
+__all__ = ["AXIS", "DIRECTIONS", "NORM", "SLOPE_IMPORTS", "SQRT2", "axis_drop", "edge_drop",
+           "offsets", "slope", "slope_source"]
 
 #: The two ways to take ``G`` (see the module notes).
 NORM, AXIS = 0, 1
@@ -159,7 +159,10 @@ def _at(base: str, offset: int) -> str:
     return base if offset == 0 else f"{base} + {offset}" if offset > 0 else f"{base} - {-offset}"
 
 
-def _offsets(d: int) -> dict[str, str]:
+def offsets(d: int) -> dict[str, str]:
+    """The names in the templates of direction ``d`` of :data:`DIRECTIONS`: ``d``, its
+    length ``h`` in units of ``dx`` and the indices of the nodes one along it (``k1, i1``), two
+    along it (``k2, i2``) and one back (``kb, ib``) from node ``(k, i)``, as source."""
     dk, di = DIRECTIONS[d]
     return {"d": str(d), "h": "1.0" if d % 2 == 0 else "SQRT2",
             "k1": _at("k", dk), "i1": _at("i", di), "k2": _at("k", 2 * dk),
@@ -175,12 +178,12 @@ def slope_source(target: str, indent: str) -> str:
     ``ACTIVE``, ``SINK``, ``WALL``, ``AXIS`` and ``SQRT2``."""
     lines = ["c = u[k, i]"]
     for d in (0, 2, 4, 6):
-        lines += _AXIS_DROP.format(**_offsets(d)).splitlines()
+        lines += _AXIS_DROP.format(**offsets(d)).splitlines()
     lines.append("g = max(0.0, e0, e2, e4, e6)")  # AXIS, and the floor of NORM
     lines.append("if gradient != AXIS:")
     inner: list[str] = []
     for d in range(8):
-        inner += _RAY.format(**_offsets(d)).splitlines()
+        inner += _RAY.format(**offsets(d)).splitlines()
     for j, (a, b) in enumerate(_OCTANTS):
         inner += _OCTANT.format(j=j, sa=f"s{a}", sg=f"s{b}").splitlines()
     inner.append("g = max(g, o0, o1, o2, o3)")
