@@ -43,15 +43,34 @@ _NEG = -np.inf
 def _drops(u: np.ndarray, kinds: np.ndarray, k: int, i: int,
            walls: bool) -> tuple[float, float, float, float]:
     """Drops ``u[k, i] - u_nb`` toward west, east, south, north (``-inf`` toward a wall; on a
-    table without ``walls`` the kinds are not read)."""
+    table without ``walls`` the kinds are not read). Every neighbour is read, then the walls
+    chosen out, so that a row of nodes compiles to vector instructions."""
     c = u[k, i]
+    dw = c - u[k, i - 1]
+    de = c - u[k, i + 1]
+    ds = c - u[k - 1, i]
+    dn = c - u[k + 1, i]
     if not walls:
-        return c - u[k, i - 1], c - u[k, i + 1], c - u[k - 1, i], c - u[k + 1, i]
-    dw = c - u[k, i - 1] if kinds[k, i - 1] != WALL else _NEG
-    de = c - u[k, i + 1] if kinds[k, i + 1] != WALL else _NEG
-    ds = c - u[k - 1, i] if kinds[k - 1, i] != WALL else _NEG
-    dn = c - u[k + 1, i] if kinds[k + 1, i] != WALL else _NEG
-    return dw, de, ds, dn
+        return dw, de, ds, dn
+    return (dw if kinds[k, i - 1] != WALL else _NEG, de if kinds[k, i + 1] != WALL else _NEG,
+            ds if kinds[k - 1, i] != WALL else _NEG, dn if kinds[k + 1, i] != WALL else _NEG)
+
+
+@njit(cache=True, inline="always")
+def deposit_terms(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, i: int, dx: float,
+                  alpha: float, walls: bool) -> tuple[float, float, float]:
+    """What (8.1) deposits at active node ``(k, i)`` where ``v != 0``, as ``(drop, room,
+    conversion)``: the largest drop; with a lower neighbour (``drop > eps``) the deposit is
+    ``gamma*dt*room*v``, ``room = alpha - min(drop/dx, alpha)``; without (flat or cavity) it
+    is ``conversion``, all of ``v`` but at most ``alpha*dx`` above the lowest (non-wall)
+    neighbour (``drop = -inf``: walled in). Both are worked out, without a branch: the
+    caller keeps one, and a row of nodes compiles to vector instructions."""
+    dw, de, ds, dn = _drops(u, kinds, k, i, walls)
+    drop = max(max(dw, de), max(ds, dn))
+    vi = v[k, i]
+    room = alpha - min(drop / dx, alpha)
+    cap = alpha * dx - drop if drop > _NEG else np.inf
+    return drop, room, min(vi, max(cap, 0.0))
 
 
 @njit(cache=True, inline="always")
@@ -109,27 +128,27 @@ def deposit(
     for k in prange(ny):
         lo = nx
         hi = -1
-        for i in range(nx):
+        step = 1  # the border rows: every node a sink or a wall
+        if 0 < k < ny - 1:
+            for i in range(1, nx - 1):  # every node worked out, then what it does kept
+                drop, room, conversion = deposit_terms(u, v, kinds, k, i, dx, alpha, walls)
+                c = u[k, i]
+                vi = v[k, i]
+                du = gamma * dt * room * vi if drop > eps else conversion
+                # nothing to deposit where not active or v = 0: u + du = u, v* = 0 (but for
+                # the sign of a zero)
+                still = (kinds[k, i] != ACTIVE) | (vi == 0.0)
+                u_new[k, i] = c if still else c + du
+                vs[k, i] = 0.0 if still else vi - du
+                lo = min(lo, nx if vi == 0.0 else i)
+                hi = max(hi, -1 if vi == 0.0 else i)
+            step = max(nx - 1, 1)  # the first and the last node: sinks or walls
+        for i in range(0, nx, step):
+            u_new[k, i] = u[k, i]
+            vs[k, i] = 0.0
             if v[k, i] != 0.0:
                 lo = min(lo, i)
-                hi = i
-            if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
-                # nothing to deposit: u + du = u, v* = 0 (but for the sign of a zero)
-                u_new[k, i] = u[k, i]
-                vs[k, i] = 0.0
-                continue
-            dw, de, ds, dn = _drops(u, kinds, k, i, walls)
-            drop = max(max(dw, de), max(ds, dn))
-            vi = v[k, i]
-            if drop > eps:
-                slope = min(drop / dx, alpha)
-                du = gamma * dt * (alpha - slope) * vi
-            else:
-                # lowest non-wall neighbour = u - largest drop (drop = -inf: walled in)
-                cap = alpha * dx - drop if drop > _NEG else np.inf
-                du = min(vi, max(cap, 0.0))
-            u_new[k, i] = u[k, i] + du
-            vs[k, i] = vi - du
+                hi = max(hi, i)
         span[k, 0] = lo
         span[k, 1] = hi
 

@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from grainflow.kernels.constants import TIE_RTOL
 from grainflow.kernels.discrete1d import share
-from grainflow.kernels.discrete2d import ACTIVE, WALL, _drops, shares
+from grainflow.kernels.discrete2d import ACTIVE, WALL, deposit_terms, shares
 
 __all__ = ["estimates_2d", "rate_paper_1d", "rate_paper_2d"]
 
@@ -74,25 +74,23 @@ def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx:
     arithmetic."""
     ny, nx = u.shape
     for k in prange(ny):
-        for i in range(nx):
-            if kinds[k, i] != ACTIVE or v[k, i] == 0.0:
-                # nothing to deposit: u + du = u (but for the sign of a zero, which no rise or
-                # drop of the rate can tell)
-                ua[k, i] = u[k, i]
-                ub[k, i] = u[k, i]
-                continue
-            dw, de, ds, dn = _drops(u, kinds, k, i, walls)
-            drop = max(max(dw, de), max(ds, dn))
-            vi = v[k, i]
-            if drop > eps:
-                slope = min(drop / dx, alpha)
-                du_a = gamma * 0.0 * (alpha - slope) * vi
-                du_b = gamma * dt * (alpha - slope) * vi
-            else:
-                cap = alpha * dx - drop if drop > -np.inf else np.inf
-                du_a = du_b = min(vi, max(cap, 0.0))
-            ua[k, i] = u[k, i] + du_a
-            ub[k, i] = u[k, i] + du_b
+        step = 1  # the border rows: every node a sink or a wall
+        if 0 < k < ny - 1:
+            for i in range(1, nx - 1):  # every node worked out, then what it does kept
+                drop, room, conversion = deposit_terms(u, v, kinds, k, i, dx, alpha, walls)
+                c = u[k, i]
+                vi = v[k, i]
+                du_a = gamma * 0.0 * room * vi if drop > eps else conversion
+                du_b = gamma * dt * room * vi if drop > eps else conversion
+                # nothing to deposit where not active or v = 0: u + du = u (but for the sign
+                # of a zero, which no rise or drop of the rate can tell)
+                still = (kinds[k, i] != ACTIVE) | (vi == 0.0)
+                ua[k, i] = c if still else c + du_a
+                ub[k, i] = c if still else c + du_b
+            step = max(nx - 1, 1)  # the first and the last node: sinks or walls
+        for i in range(0, nx, step):
+            ua[k, i] = u[k, i]
+            ub[k, i] = u[k, i]
 
 
 @njit(cache=True, inline="always")
