@@ -181,3 +181,25 @@ def test_a_source_that_fails_later_is_reported_as_numpy_reports_it(
         simulate(sc)
     assert "invalid value" in str(compiled.value) and "at t=0.3" in str(compiled.value)
     assert str(compiled.value) == str(python.value)
+
+
+def test_a_run_whose_loop_is_loaded_from_the_cache_starts_the_threads_it_calls() -> None:
+    """A second run of a 1-D scenario with a compiled source, in a new process: its loop comes
+    from the cache and calls the program's parallel kernel, whose threads numba does not start
+    when it loads such a loop (numba issue 8578). Without starting them the process crashed."""
+    import subprocess
+    import sys
+
+    code = (
+        "from grainflow import simulate\n"
+        "from grainflow.scenarios import Scenario\n"
+        "sc = Scenario.from_dict({'model': {'name': 'hk'}, 'grid': {'length': 1.0, 'n': 64},\n"
+        "    'initial': {'u': '0.8*minimum(x, 1 - x)', 'v': '0.01*(abs(x - 0.5) < 0.2)'},\n"
+        "    'source': {'f': '0.5*(1 + sin(t))'}, 'run': {'t_end': 0.05, 'max_steps': 5}})\n"
+        "print(int(simulate(sc).attrs['steps']))\n"
+    )
+    for attempt in ("compiles or loads", "loads"):
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              timeout=600)
+        assert done.returncode == 0, (attempt, done.returncode, done.stderr[-2000:])
+        assert done.stdout.split()[-1] == "5"

@@ -314,6 +314,10 @@ class _Burst:
             self.burst = max(1, min(self.burst, control.burst))
         self.ledger = np.zeros(8)
         self.static_time = math.nan
+        # numba starts its threads when a parallel kernel is compiled or loaded from its
+        # cache, but not when a cached loop that calls one is loaded (numba issue 8578): that
+        # call would then jump to nothing, so the threads are started here, before the loop
+        numba.get_num_threads()
 
     def run(self, state: RunState, target: float, t_tol: float, info: np.ndarray) -> int:
         """Advance ``state`` toward ``target``; returns the compiled loop's status."""
