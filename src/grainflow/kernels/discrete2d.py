@@ -57,20 +57,25 @@ def _drops(u: np.ndarray, kinds: np.ndarray, k: int, i: int,
 
 
 @njit(cache=True, inline="always")
-def deposit_terms(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, i: int, dx: float,
-                  alpha: float, walls: bool) -> tuple[float, float, float]:
-    """What (8.1) deposits at active node ``(k, i)`` where ``v != 0``, as ``(drop, room,
-    conversion)``: the largest drop; with a lower neighbour (``drop > eps``) the deposit is
-    ``gamma*dt*room*v``, ``room = alpha - min(drop/dx, alpha)``; without (flat or cavity) it
-    is ``conversion``, all of ``v`` but at most ``alpha*dx`` above the lowest (non-wall)
-    neighbour (``drop = -inf``: walled in). Both are worked out, without a branch: the
-    caller keeps one, and a row of nodes compiles to vector instructions."""
+def deposited(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, i: int, dt: float,
+              dx: float, alpha: float, gamma: float, eps: float,
+              walls: bool) -> tuple[float, bool]:
+    """(8.1) at inner node ``(k, i)``: what a step ``dt`` deposits, and whether the node keeps
+    its layers instead (``still``: it is not active, or ``v = 0``).
+
+    With a lower neighbour (largest drop ``> eps``) the deposit is ``gamma*dt*(alpha - s)*v``,
+    ``s`` the steepest slope; without (flat or cavity) all of ``v`` converts, but only up to
+    ``alpha*dx`` above the lowest (non-wall) neighbour (a drop of ``-inf``: walled in). Both
+    are worked out and one kept, with no branch, so that a row of nodes compiles to vector
+    instructions.
+    """
     dw, de, ds, dn = _drops(u, kinds, k, i, walls)
     drop = max(max(dw, de), max(ds, dn))
     vi = v[k, i]
-    room = alpha - min(drop / dx, alpha)
+    slope = min(drop / dx, alpha)
     cap = alpha * dx - drop if drop > _NEG else np.inf
-    return drop, room, min(vi, max(cap, 0.0))
+    du = gamma * dt * (alpha - slope) * vi if drop > eps else min(vi, max(cap, 0.0))
+    return du, (kinds[k, i] != ACTIVE) | (vi == 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -131,13 +136,10 @@ def deposit(
         step = 1  # the border rows: every node a sink or a wall
         if 0 < k < ny - 1:
             for i in range(1, nx - 1):  # every node worked out, then what it does kept
-                drop, room, conversion = deposit_terms(u, v, kinds, k, i, dx, alpha, walls)
+                # nothing to deposit where still: u + du = u, v* = 0 (but for a zero's sign)
+                du, still = deposited(u, v, kinds, k, i, dt, dx, alpha, gamma, eps, walls)
                 c = u[k, i]
                 vi = v[k, i]
-                du = gamma * dt * room * vi if drop > eps else conversion
-                # nothing to deposit where not active or v = 0: u + du = u, v* = 0 (but for
-                # the sign of a zero)
-                still = (kinds[k, i] != ACTIVE) | (vi == 0.0)
                 u_new[k, i] = c if still else c + du
                 vs[k, i] = 0.0 if still else vi - du
                 lo = min(lo, nx if vi == 0.0 else i)

@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from grainflow.kernels.constants import TIE_RTOL
 from grainflow.kernels.discrete1d import share
-from grainflow.kernels.discrete2d import ACTIVE, WALL, deposit_terms, shares
+from grainflow.kernels.discrete2d import ACTIVE, WALL, deposited, shares
 
 __all__ = ["estimates_2d", "rate_paper_1d", "rate_paper_2d"]
 
@@ -77,14 +77,11 @@ def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx:
         step = 1  # the border rows: every node a sink or a wall
         if 0 < k < ny - 1:
             for i in range(1, nx - 1):  # every node worked out, then what it does kept
-                drop, room, conversion = deposit_terms(u, v, kinds, k, i, dx, alpha, walls)
+                # nothing to deposit where still: u + du = u (but for the sign of a zero,
+                # which no rise or drop of the rate can tell)
+                du_a, still = deposited(u, v, kinds, k, i, 0.0, dx, alpha, gamma, eps, walls)
+                du_b, _ = deposited(u, v, kinds, k, i, dt, dx, alpha, gamma, eps, walls)
                 c = u[k, i]
-                vi = v[k, i]
-                du_a = gamma * 0.0 * room * vi if drop > eps else conversion
-                du_b = gamma * dt * room * vi if drop > eps else conversion
-                # nothing to deposit where not active or v = 0: u + du = u (but for the sign
-                # of a zero, which no rise or drop of the rate can tell)
-                still = (kinds[k, i] != ACTIVE) | (vi == 0.0)
                 ua[k, i] = c if still else c + du_a
                 ub[k, i] = c if still else c + du_b
             step = max(nx - 1, 1)  # the first and the last node: sinks or walls
