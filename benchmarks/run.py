@@ -91,6 +91,38 @@ def calibrate(step: Callable[[], Any]) -> int:
 #: CPU share of the best repeat of each variant: process CPU time / (wall time * threads).
 #: Well below 1 means other processes had the cores during the measurement.
 CPU_SHARE: dict[str, float] = {}
+#: Cores that everything else took at least during the best repeat of each variant: the
+#: machine's busy time (steal time of a virtual machine included) less this process's, less
+#: two ticks of the machine's counters (they tick every 10 ms), over the wall time, from
+#: ``/proc/stat`` (not measured where it is missing). A variant's own share misses this: a
+#: process that takes the second core leaves a one-thread run's share whole.
+OTHERS: dict[str, float] = {}
+#: Above this many cores taken by everything else, a measurement counts as contended.
+OTHERS_LIMIT = 0.15
+
+
+def machine_busy() -> float | None:
+    """CPU seconds the machine has been busy, all cores and steal time, from ``/proc/stat``."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        user, nice, system, _idle, _iowait, irq, softirq, steal = map(int, fields[1:9])
+    except (OSError, ValueError):
+        return None
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def contention(key: str, threads: int) -> tuple[float, str]:
+    """``(share, note)`` of variant ``key`` run on ``threads``: its CPU share, and a note that
+    says how it was contended during its best repeat (empty if it was not)."""
+    share = CPU_SHARE.get(key, math.nan) / threads
+    others = OTHERS.get(key, 0.0)
+    parts = []
+    if not share > 0.85:
+        parts.append(f"{share:.0%} of {threads} core(s)")
+    if others > OTHERS_LIMIT:
+        parts.append(f"{others:.2f} core(s) taken by other processes")
+    return share, ("contended during the best repeat: " + ", ".join(parts)) if parts else ""
 
 
 def interleaved(variants: dict[str, Callable[[int], Any]], counts: dict[str, int],
@@ -99,9 +131,10 @@ def interleaved(variants: dict[str, Callable[[int], Any]], counts: dict[str, int
     best = dict.fromkeys(variants, math.inf)
     for round_ in range(repeats + 1):
         for name, run in variants.items():
-            t, c = time.perf_counter(), time.process_time()
+            t, c, busy = time.perf_counter(), time.process_time(), machine_busy()
             run(counts[name])
             wall, cpu = time.perf_counter() - t, time.process_time() - c
+            after = machine_busy()
             if round_ == 0:  # a warm-up round; it also corrects a calibration spoilt by load
                 if wall < TARGET_SECONDS / 3:
                     counts[name] = max(1, int(counts[name] * TARGET_SECONDS / max(wall, 1e-7)))
@@ -109,6 +142,9 @@ def interleaved(variants: dict[str, Callable[[int], Any]], counts: dict[str, int
             if wall < best[name]:
                 best[name] = wall
                 CPU_SHARE[name] = cpu / wall
+                if busy is not None and after is not None:
+                    tick = 1.0 / os.sysconf("SC_CLK_TCK")
+                    OTHERS[name] = max(after - busy - cpu - 2 * tick, 0.0) / wall
     return best
 
 
@@ -614,13 +650,11 @@ def worker_2d(n: int, threads: list[int], repeats: int, numpy_max: int, cflags: 
     rates = {k: counts[k] * nodes / best[k] / 1e6 for k in variants if k in meta}
     for key, m in meta.items():
         c_key = m.get("ref")
-        share = CPU_SHARE.get(key, math.nan) / m["threads"]
+        share, note = contention(key, m["threads"])
         rows.append(row("2d", m["name"], grid, threads=m["threads"], steps=counts[key],
                         seconds=best[key], mcups=rates[key], mem_mb=m["mem_mb"],
                         vs_c=rates[key] / rates[c_key] if c_key in rates else None,
-                        cpu_share=share,
-                        note="" if share > 0.85 else f"contended: {share:.0%} of "
-                        f"{m['threads']} core(s) during the best repeat"))
+                        cpu_share=share, contended=bool(note), note=note))
     for model, (w, s, rejected, t_run) in runs.items():
         rate = s * nodes / w / 1e6
         c_key = f"C@{t_max}"
@@ -756,9 +790,10 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
     rows: list[Row] = []
     for key, m in meta.items():
         c_key = m.get("ref")
-        share = CPU_SHARE.get(key, math.nan) / m["threads"]
-        note = "" if share > 0.85 else (f"contended: {share:.0%} of {m['threads']} core(s) "
-                                        "during the best repeat")
+        share, note = contention(key, m["threads"])
+        # a ratio is undecided when either of its two measurements was contended
+        contended = bool(note) or bool(c_key in meta
+                                       and contention(c_key, meta[c_key]["threads"])[1])
         one_d = bool(m.get("grid"))
         if one_d:
             c_key = None
@@ -768,7 +803,8 @@ def worker_whole(n: int, threads: list[int], repeats: int, cflags: str) -> list[
         rows.append(row("whole", m["name"], m.get("grid", f"{n}^2"), threads=m["threads"],
                         steps=taken.get(key, counts[key]), seconds=best[key], mcups=rates[key],
                         vs_c=rates[key] / rates[c_key] if c_key in rates else None,
-                        cpu_share=share, note=note))
+                        cpu_share=share, contended=contended, note=note,
+                        ref=meta[c_key]["name"] if c_key in meta else None))
     return rows
 
 
@@ -863,8 +899,8 @@ def section_threads(args: argparse.Namespace) -> list[Row]:
         best = interleaved(variants, counts, args.repeats)
         speedup = (counts[str(top)] / best[str(top)]) / (counts["1"] / best["1"])
         nodes = (n + 1) ** 2
-        share = min(CPU_SHARE.get("1", 1.0), CPU_SHARE.get(str(top), top) / top)
-        busy = "" if share > 0.85 else f"; contended: {share:.0%} of the cores"
+        notes = {t: contention(str(t), t)[1] for t in (1, top)}
+        busy = "".join(f"; {t} thread(s): {x}" for t, x in notes.items() if x)
         rows.append(row("threads", f"discrete + check, {top} threads over 1", f"{n}^2",
                         threads=top, mcups=counts[str(top)] * nodes / best[str(top)] / 1e6,
                         note=f"{speedup:.2f}x at {nodes} nodes ({nodes // top} per thread; "
@@ -1009,7 +1045,7 @@ def print_table(rows: list[Row]) -> None:
 
 def _verdict(ok: bool, *involved: Row | None) -> str:
     """``met`` / ``MISSED``, or ``undecided`` when a measurement did not get its cores."""
-    if any(r is not None and r.get("cpu_share", 1.0) < 0.85 for r in involved):
+    if any(r is not None and r.get("contended") for r in involved):
         return "undecided: contended"
     return "met" if ok else "MISSED"
 
@@ -1053,6 +1089,12 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
                                  f"{name}, {t} thr: {growth:.2f} "
                                  f"(target <= 1.5: {_verdict(growth <= 1.5, a, b)})")
     whole = {(r["name"], r["threads"]): r for r in rows if r["section"] == "whole"}
+    for (name, t), r in whole.items():  # the C loops: one build per thread count
+        two_c = next((c for (n2, t2), c in whole.items()
+                      if t2 == 2 and n2 != name and n2.startswith(name)), None)
+        if name.startswith("C loop") and t == 1 and two_c:
+            lines.append(f"whole run, 2 threads / 1 thread, {name}: "
+                         f"{two_c['mcups'] / r['mcups']:.2f}x (a yardstick)")
     for (name, t), r in whole.items():
         model = name.split(",")[0].split()[-1]
         if r["vs_c"] is not None and model in ("discrete", "discrete-conservative", "hk",
@@ -1064,8 +1106,16 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
         if t == 1 and (name, 2) in whole:
             two = whole[(name, 2)]
             ratio = two["mcups"] / r["mcups"]
-            lines.append(f"whole run, 2 threads / 1 thread, {name}: {ratio:.2f}x "
-                         f"(target >= 1.7: {_verdict(ratio >= 1.7, r, two)})")
+            verdict = f"target >= 1.7: {_verdict(ratio >= 1.7, r, two)}"
+            ref_one, ref_two = whole.get((r.get("ref"), 1)), whole.get((two.get("ref"), 2))
+            if not name.startswith("grainflow"):
+                verdict = "a yardstick"
+            elif ratio < 1.7 and ref_one and ref_two:
+                ref_ratio = ref_two["mcups"] / ref_one["mcups"]
+                if ref_ratio < 1.7:  # its cores or its memory do not let even the yardstick scale
+                    verdict = (f"target >= 1.7: undecided, its yardstick gives only "
+                               f"{ref_ratio:.2f}x on this machine")
+            lines.append(f"whole run, 2 threads / 1 thread, {name}: {ratio:.2f}x ({verdict})")
     return lines
 
 

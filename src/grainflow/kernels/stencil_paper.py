@@ -293,32 +293,43 @@ def step_paper(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, u_new, v_new, vs
 @njit(cache=True)
 def _rate_row(ua, ub, v, kinds, opn, dx, alpha, eps, mask_a, share_a, mask_b, share_b, k, lo,
               hi):
-    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`rate_paper`: their largest rate."""
+    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`rate_paper`: their largest rate.
+
+    A node counts where matter rolls: ``v > 0`` there or at a higher neighbour. Its rate sums,
+    over its higher neighbours, the larger share toward it times the rise; a neighbour that
+    sends it nothing in either estimate adds zero, so only those that do (the bit toward it
+    in either mask) have their rise worked out, and the sum is the same to the last bit."""
     top = 0.0
     for i in range(lo, hi + 1):
         if kinds[k, i] != ACTIVE:
             continue
         m = opn[k, i]
-        moving = v[k, i] > 0.0
+        if not v[k, i] > 0.0:  # does matter roll toward it from a higher neighbour?
+            moving = False
+            @t if m & {bit} and not moving:
+            @t     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
+            @t     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
+            @t     moving = max(ga, gb) > eps and v[k + {dk}, i + {di}] > 0.0
+            if not moving:
+                continue
         s = 0.0
         @t if m & {bit}:
-        @t     ga = (ua[k + {dk}, i + {di}] - ua[k, i]) * {invh}
-        @t     gb = (ub[k + {dk}, i + {di}] - ub[k, i]) * {invh}
-        @t     g = max(ga, gb)
-        @t     if g > eps:
-        @t         kk, ii = k + {dk}, i + {di}
-        @t         ma = mask_a[kk, ii]
-        @t         mb = mask_b[kk, ii]
-        @t         ra = 0.0
-        @t         rb = 0.0
-        @t         if ma & {backbit}:
-        @t             ra = share_a[0 if (ma & {belowback}) == 0 else 1, kk, ii]
-        @t         if mb & {backbit}:
-        @t             rb = share_b[0 if (mb & {belowback}) == 0 else 1, kk, ii]
-        @t         s += max(ra, rb) * min(g, alpha * dx) * {invh}
-        @t         moving = moving or v[k + {dk}, i + {di}] > 0.0
-        if moving:
-            top = max(top, s)
+        @t     kk, ii = k + {dk}, i + {di}
+        @t     ma = mask_a[kk, ii]
+        @t     mb = mask_b[kk, ii]
+        @t     if (ma | mb) & {backbit}:
+        @t         ga = (ua[kk, ii] - ua[k, i]) * {invh}
+        @t         gb = (ub[kk, ii] - ub[k, i]) * {invh}
+        @t         g = max(ga, gb)
+        @t         if g > eps:
+        @t             ra = 0.0
+        @t             rb = 0.0
+        @t             if ma & {backbit}:
+        @t                 ra = share_a[0 if (ma & {belowback}) == 0 else 1, kk, ii]
+        @t             if mb & {backbit}:
+        @t                 rb = share_b[0 if (mb & {belowback}) == 0 else 1, kk, ii]
+        @t             s += max(ra, rb) * min(g, alpha * dx) * {invh}
+        top = max(top, s)
     return top
 
 
