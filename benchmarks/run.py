@@ -1112,7 +1112,7 @@ def summary(rows: list[Row], sizes: list[int]) -> list[str]:
                 verdict = "a yardstick"
             elif ratio < 1.7 and ref_one and ref_two:
                 ref_ratio = ref_two["mcups"] / ref_one["mcups"]
-                if ref_ratio < 1.7:  # its cores or its memory do not let even the yardstick scale
+                if ref_ratio < 1.7:  # the machine does not let even the yardstick scale
                     verdict = (f"target >= 1.7: undecided, its yardstick gives only "
                                f"{ref_ratio:.2f}x on this machine")
             lines.append(f"whole run, 2 threads / 1 thread, {name}: {ratio:.2f}x ({verdict})")
