@@ -332,3 +332,56 @@ def test_paper_shares_weigh_a_plane_down_its_gradient(count, rng) -> None:
             weighed += share[j if len(bits) == 2 else 0, k, i] * g * np.array([di, dk]) / h
         want = grid.dx * slope * np.array([np.cos(angle), np.sin(angle)])
         np.testing.assert_allclose(weighed, want, rtol=1e-12, atol=1e-15)
+
+
+def _split_of_node(u, kinds, opn, sten, eps, k, i):
+    """The splitting rule of the paper variant on 8 or 16 directions at node ``(k, i)``, as
+    :mod:`grainflow.kernels.stencil_templates` states it, node by node in plain Python: the
+    bits of the carriers it sends to and the shares toward the lower and the higher bit."""
+    from grainflow.kernels.stencil import PAIR_COS
+
+    if kinds[k, i] != ACTIVE:
+        return 0, 0.0, 0.0
+    m = int(opn[k, i])
+    g = {d: ((u[k, i] - u[k + int(sten.dk[d]), i + int(sten.di[d])]) * (1.0 / float(sten.h[d]))
+             if m >> d & 1 else -np.inf) for d in sten.carriers}
+    top = max(g.values())
+    if top <= eps:
+        return 0, 0.0, 0.0
+    cut = top - eps
+    tied = [d for d in sten.carriers if g[d] > eps and g[d] >= cut]
+    if len(tied) <= 2:
+        d1 = tied[0]
+        nxt, prv = sten.next[d1], sten.prev[d1]
+        d2 = nxt if g[nxt] >= g[prv] else prv
+        g1, g2 = g[d1], g[d2]
+        if g2 > eps and g2 > g1 * PAIR_COS and (len(tied) == 1 or g2 >= cut):
+            inv_s2 = 1.0 / (1.0 - PAIR_COS * PAIR_COS)
+            r = {d1: (g1 - g2 * PAIR_COS) * inv_s2 / g1, d2: (g2 - g1 * PAIR_COS) * inv_s2 / g2}
+            lo, hi = sorted((d1, d2))
+            return (1 << d1) | (1 << d2), r[lo], r[hi]
+    return sum(1 << d for d in tied), 1.0 / len(tied), 1.0 / len(tied)
+
+
+@pytest.mark.parametrize("count", [8, 16])
+def test_paper_shares_are_the_rule_node_by_node(count, rng) -> None:
+    """The compiled splitting coefficients (two passes over a stretch of a row away from the
+    edges, node by node near them) equal the rule worked out node by node, to the last bit, on
+    tables with walls and sinks whose heights tie often (so that pairs, ties and peaks occur)."""
+    sten = stencil(count)
+    kernels = stencil_codegen.load(count)
+    for _ in range(12):
+        ny, nx = (int(n) for n in rng.integers(5, 16, 2))
+        kinds = rng.choice(np.array([ACTIVE, SINK, WALL], np.int8), size=(ny, nx),
+                           p=[0.8, 0.1, 0.1])
+        opn = open_directions(kinds, sten)
+        u = rng.integers(0, 5, (ny, nx)) * rng.choice([0.5, 1.0 / np.sqrt(2.0), 1.0])
+        u = u + rng.choice([0.0, 1e-3]) * rng.standard_normal((ny, nx))
+        eps = 1e-9
+        mask, share = np.zeros((ny, nx), np.uint32), np.full((2, ny, nx), 7.0)
+        kernels.shares(u, kinds, opn, eps, mask, share)
+        want = [[_split_of_node(u, kinds, opn, sten, eps, k, i) for i in range(nx)]
+                for k in range(ny)]
+        np.testing.assert_array_equal(mask, [[w[0] for w in row] for row in want])
+        np.testing.assert_array_equal(share[0], [[w[1] for w in row] for row in want])
+        np.testing.assert_array_equal(share[1], [[w[2] for w in row] for row in want])

@@ -16,23 +16,32 @@ carrier. A line ``@max top = g`` becomes ``top`` = the largest of ``g0``, ``g1``
 direction, taken as a tree of pairs; ``@tmax top = g`` the same over the carriers.
 
 Names a ``@d`` line may use: ``{d}`` its index, ``{bit}`` its bit in the masks of open
-directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}`` and
-``{backbit}`` the opposite direction, and ``{edge}``, ``{ek}``, ``{ei}``, ``{sign}`` where the
-signed flux along it is kept (``edges[edge, k + ek, i + ei]``, negated for a backward
-direction), ``{sinkbit}`` its bit in the masks
-when it is open and leads to a sink, ``{checkbit}`` the bit of the pairs whose slope a node
-checks (a forward direction's open bit; a backward one's sink bit: a pair of active nodes is
-checked from its other end), ``{below}`` and ``{belowback}`` the bits below ``{bit}`` and
-``{backbit}``; a ``@t`` line also ``{prev}``, ``{next}``, ``{prevbit}``, ``{nextbit}``, the
-carriers on either side by angle. A ``@f`` line may use ``{e}`` (the forward carrier),
-``{bit}``, ``{backbit}``, ``{dk}`` and ``{di}``. The header gives ``PAIR`` (whether matter is
-split between the two carriers that bracket the steepest descent), ``PAIR_COS`` and
-``PAIR_INV_S2`` (the cosine of the angle between neighbouring carriers and ``1/sin**2`` of it),
-and ``OPEN_ALL``, the mask of a node whose directions are all open and none leads to a sink:
-a node function called with it where ``opn[k, i] == OPEN_ALL`` (most nodes) is compiled with
-the tests of its directions left out (measured on 1025^2 nodes, one thread: the drops over
-the eight carriers and their largest, 13 ms against 4; the whole splitting coefficients, 21
-against 16).
+directions, ``{dk}``, ``{di}`` its offsets, ``{h}`` its length in units of ``dx``, ``{back}``
+and ``{backbit}`` the opposite direction, ``{row}`` and ``{col}`` where a stretch of a row
+reads the neighbour through views of the rows about it (``{row}[j + {col}]``, the views
+beginning two columns before the stretch), and ``{edge}``, ``{ek}``, ``{ei}``, ``{sign}`` where
+the signed flux along it is kept (``edges[edge, k + ek, i + ei]``, negated for a backward
+direction), ``{sinkbit}`` its bit in the masks when it is open and leads to a sink,
+``{checkbit}`` the bit of the pairs whose slope a node checks (a forward direction's open bit;
+a backward one's sink bit: a pair of active nodes is checked from its other end), ``{below}``
+and ``{belowback}`` the bits below ``{bit}`` and ``{backbit}``; a ``@t`` line also ``{prev}``,
+``{next}``, ``{prevbit}``, ``{nextbit}``, the carriers on either side by angle, and
+``{prevrow}``, ``{prevcol}``, ``{previnvh}`` (and the same of ``next``) where they are read and
+their ``1/h``. A ``@f`` line may use ``{e}`` (the forward carrier), ``{bit}``, ``{backbit}``,
+``{dk}`` and ``{di}``. The header gives ``PAIR`` (whether matter is split between the two
+carriers that bracket the steepest descent), ``PAIR_COS`` and ``PAIR_INV_S2`` (the cosine of
+the angle between neighbouring carriers and ``1/sin**2`` of it), and ``OPEN_ALL``, the mask of
+a node whose directions are all open and none leads to a sink: a node function called with it
+where ``opn[k, i] == OPEN_ALL`` (most nodes) is compiled with the tests of its directions left
+out (measured on 1025^2 nodes, one thread: the drops over the eight carriers and their largest,
+13 ms against 4; the whole splitting coefficients, 21 against 16).
+
+Where a kernel reads a stretch of a row away from the table's edges through views of the rows
+about it (``{row}[j + {col}]``: every index is the loop's counter plus a constant of at least
+0, which the compiler need not wrap around), in a loop without a branch, the compiler works on
+several nodes at once: the splitting coefficients (:func:`_shares_run` of the templates, whose
+second pass is node by node) of the 1024^2 pile of ``benchmarks/run.py`` at its 280th step,
+one thread, took 10.8-11.2 ms against 19.4 node by node, the same to the last bit.
 """
 
 from __future__ import annotations
@@ -67,6 +76,11 @@ OPEN_ALL = np.uint32({open_all})  # every direction open, none toward a sink
 '''
 
 
+#: The names of the rows ``k - 2`` to ``k + 2`` where a template reads a stretch of a row
+#: through views of the rows about it (``{row}``).
+_ROWS = {-2: "rm2", -1: "rm1", 0: "r0", 1: "rp1", 2: "rp2"}
+
+
 def _directions(count: int) -> list[dict[str, str]]:
     st = stencil(count)
     out = []
@@ -87,7 +101,14 @@ def _directions(count: int) -> list[dict[str, str]]:
             "prev": str(st.prev[d]), "next": str(st.next[d]),
             "prevbit": str(1 << st.prev[d]) if st.prev[d] >= 0 else "0",
             "nextbit": str(1 << st.next[d]) if st.next[d] >= 0 else "0",
+            "row": _ROWS[int(st.dk[d])], "col": str(int(st.di[d]) + 2),
         })
+    for d in range(count):  # where the carriers on either side are read (itself for none)
+        for side in ("prev", "next"):
+            e = getattr(st, side)[d]
+            e = d if e < 0 else e
+            out[d].update({f"{side}row": out[e]["row"], f"{side}col": out[e]["col"],
+                           f"{side}invh": out[e]["invh"]})
     return out
 
 

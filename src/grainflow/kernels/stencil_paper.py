@@ -37,16 +37,101 @@ def _node_shares(u, kinds, m, eps, k, i):
     return 0, 0.0, 0.0
 
 
+@njit(cache=True, inline="always")
+def _stretch(u, k, lo, hi):
+    """The nodes ``(a, b)`` of ``lo`` to ``hi`` of row ``k`` at least two rows and columns from
+    the table's edges, where a kernel reads the neighbours through views of the rows about the
+    row (its ``{row}[j + {col}]``); ``(hi + 1, hi)`` for none."""
+    ny, nx = u.shape
+    a = max(lo, 2)
+    b = min(hi, nx - 3)
+    if 1 < k < ny - 2 and a <= b:
+        return a, b
+    return hi + 1, hi
+
+
+@njit(cache=True)
+def _shares_run(rm1, r0, rp1, kr, om, eps, mrow, s0, s1):
+    """:func:`_node_shares` of the nodes of a stretch of a row away from the table's edges
+    (``kr``, ``om``, ``mrow``, ``s0``, ``s1``: its views of ``kinds``, ``opn``, the mask and the
+    two shares; ``rm1``, ``r0``, ``rp1``: of the rows of ``u`` below, at and above it, two
+    columns wider on either side), the same to the last bit, in two passes.
+
+    The first has no branch, so that the compiler works on several nodes at once: the bits of
+    the carriers within ``eps`` of the steepest (none where the node is not active or its
+    steepest drop is at most ``eps``), their largest drop and their count, in ``mrow``, ``s0``,
+    ``s1``. The second, node by node, replaces the drop and the count with the shares, working
+    out again only the drops of the pair that the split reads: the first of the steepest
+    carriers (the lowest bit: the carriers are in the order of their bits) and the carriers on
+    either side of it."""
+    n = kr.shape[0]
+    for j in range(n):
+        m = om[j]
+        c = r0[j + 2]
+        @t g{d} = (c - {row}[j + {col}]) * {invh} if m & {bit} else -np.inf
+        @tmax top = g
+        low = eps if kr[j] == ACTIVE else np.inf  # a node that is not active sends nothing
+        cut = top - eps
+        bits = 0
+        steep = 0.0
+        @t bits |= {bit} if (g{d} > low) & (g{d} >= cut) else 0
+        @t steep += 1.0 if (g{d} > low) & (g{d} >= cut) else 0.0
+        mrow[j] = bits
+        s0[j] = top
+        s1[j] = steep
+    for j in range(n):
+        bits = np.int64(mrow[j])
+        if bits == 0:
+            s0[j] = 0.0
+            s1[j] = 0.0
+            continue
+        steep = s1[j]
+        if PAIR and steep <= 2.0:  # the steepest carrier, and the steeper one beside it
+            m = om[j]
+            c = r0[j + 2]
+            b1 = bits & -bits
+            top1 = 0.0
+            gn = -np.inf
+            gp = -np.inf
+            bn = 0
+            bp = 0
+            @t if b1 == {bit}:
+            @t     top1 = (c - {row}[j + {col}]) * {invh}
+            @t     gn = (c - {nextrow}[j + {nextcol}]) * {nextinvh} if m & {nextbit} else -np.inf
+            @t     gp = (c - {prevrow}[j + {prevcol}]) * {previnvh} if m & {prevbit} else -np.inf
+            @t     bn = {nextbit}
+            @t     bp = {prevbit}
+            top2 = gn if gn >= gp else gp
+            b2 = bn if gn >= gp else bp
+            if top2 > eps and top2 > top1 * PAIR_COS and (steep == 1.0 or top2 >= s0[j] - eps):
+                r1 = (top1 - top2 * PAIR_COS) * PAIR_INV_S2 / top1
+                r2 = (top2 - top1 * PAIR_COS) * PAIR_INV_S2 / top2
+                mrow[j] = b1 | b2
+                s0[j] = r1 if b1 < b2 else r2
+                s1[j] = r2 if b1 < b2 else r1
+                continue
+        s0[j] = 1.0 / steep
+        s1[j] = 1.0 / steep
+
+
+@njit(cache=True)
+def _edge_shares(u, kinds, opn, eps, mask, share, k, lo, hi):
+    """:func:`_node_shares` of nodes ``lo`` to ``hi`` of row ``k``, one by one."""
+    for i in range(lo, hi + 1):
+        mask[k, i], share[0, k, i], share[1, k, i] = _node_shares(u, kinds, opn[k, i], eps, k, i)
+
+
 @njit(cache=True)
 def _shares_row(u, kinds, opn, eps, mask, share, k, lo, hi):
-    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`shares`."""
-    for i in range(lo, hi + 1):
-        m = opn[k, i]
-        if m == OPEN_ALL:  # no test of a direction: the compiler leaves them out
-            bits, r0, r1 = _node_shares(u, kinds, OPEN_ALL, eps, k, i)
-        else:
-            bits, r0, r1 = _node_shares(u, kinds, m, eps, k, i)
-        mask[k, i], share[0, k, i], share[1, k, i] = bits, r0, r1
+    """Nodes ``lo`` to ``hi`` of row ``k`` of :func:`shares`: those away from the table's edges
+    by :func:`_shares_run`, the others by :func:`_node_shares`."""
+    a, b = _stretch(u, k, lo, hi)
+    _edge_shares(u, kinds, opn, eps, mask, share, k, lo, min(a - 1, hi))
+    _edge_shares(u, kinds, opn, eps, mask, share, k, b + 1, hi)
+    if a <= b:
+        _shares_run(u[k - 1, a - 2:b + 3], u[k, a - 2:b + 3], u[k + 1, a - 2:b + 3],
+                    kinds[k, a:b + 1], opn[k, a:b + 1], eps, mask[k, a:b + 1],
+                    share[0, k, a:b + 1], share[1, k, a:b + 1])
 
 
 @njit(cache=True, parallel=True)
@@ -125,9 +210,30 @@ def _deposit_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, u_new, vs, span, k
 
 
 @njit(cache=True)
+def _steepest_run(rm2, rm1, r0, rp1, rp2, om, out):
+    """:func:`_steepest` of every node of a stretch of a row away from the table's edges into
+    ``out`` (``om``, ``out``: its views of ``opn`` and of the output; ``rm2`` to ``rp2``: of the
+    rows of ``u`` two below to two above it, two columns wider on either side), the same to the
+    last bit. No branch, so that the compiler works on several nodes at once; a node where all
+    directions are closed gets ``-inf``."""
+    for j in range(om.shape[0]):
+        m = om[j]
+        c = r0[j + 2]
+        @d g{d} = (c - {row}[j + {col}]) * {invh} if m & {bit} else -np.inf
+        @max top = g
+        out[j] = top
+
+
+@njit(cache=True)
 def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, span, k):
-    """Row ``k`` of :func:`estimates`."""
+    """Row ``k`` of :func:`estimates`; the steepest drops of the nodes away from the table's
+    edges by :func:`_steepest_run`, first into ``ub`` (each read before it is written)."""
     nx = u.shape[1]
+    a, b = _stretch(u, k, 0, nx - 1)
+    if a <= b:
+        _steepest_run(u[k - 2, a - 2:b + 3], u[k - 1, a - 2:b + 3], u[k, a - 2:b + 3],
+                      u[k + 1, a - 2:b + 3], u[k + 2, a - 2:b + 3], opn[k, a:b + 1],
+                      ub[k, a:b + 1])
     lo = nx
     hi = -1
     changed_lo = nx
@@ -140,7 +246,7 @@ def _estimates_row(u, v, kinds, opn, dt, dx, alpha, gamma, eps, ua, ub, tops, sp
             ua[k, i] = u[k, i]
             ub[k, i] = u[k, i]
             continue
-        top = _open_steepest(u, opn, k, i)
+        top = ub[k, i] if a <= i <= b else _open_steepest(u, opn, k, i)
         tops[k, i] = top
         c = u[k, i]
         vi = v[k, i]
