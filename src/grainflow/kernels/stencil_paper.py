@@ -6,10 +6,11 @@ out per stencil by :mod:`grainflow.kernels.stencil_codegen` with the other templ
 The deposit (8.1) with the full conversion of a flat node or cavity capped at the critical
 angle (``deposit``, and the step rate's two estimates in one pass, ``estimates``); the
 splitting coefficients of every node as the bits of the carriers it sends to and their shares
-(``shares``); the transport (8.2), upwind from the higher carriers of the new layer
-(``step_paper``); and the transport rate of the state for the step bound (``rate_paper``). The
-deposit records each row's span of nodes where ``v != 0``: the splitting coefficients and the
-transport are worked out only near them, where they can move something.
+(``shares``; away from the table's edges in two passes over a stretch of a row, the first
+without a branch: ``_shares_run``); the transport (8.2), upwind from the higher carriers of the
+new layer (``step_paper``); and the transport rate of the state for the step bound
+(``rate_paper``). The deposit records each row's span of nodes where ``v != 0``: the splitting
+coefficients and the transport are worked out only near them, where they can move something.
 """
 
 from __future__ import annotations
