@@ -35,8 +35,8 @@ a node whose directions are all open and none leads to a sink: a node function c
 where ``opn[k, i] == OPEN_ALL`` (most nodes) is compiled with the tests of its directions left
 out (measured on 1025^2 nodes, one thread: the drops over the eight carriers and their largest,
 13 ms against 4; the whole splitting coefficients, 21 against 16, before they were worked
-out over stretches of rows as below; it now serves the deposit's steepest drop and the
-nodes near the edges).
+out over stretches of rows as below; it now serves only the steepest drop of the deposit
+where the estimates did not leave it, and of the estimates near the edges).
 
 Where a kernel reads a stretch of a row away from the table's edges through views of the rows
 about it (``{row}[j + {col}]``: every index is the loop's counter plus a constant of at least
