@@ -263,3 +263,49 @@ def test_warm_up_runs_the_scenarios_model_on_a_tiny_table() -> None:
 
     cone = Scenario.from_toml(example_path("cone"))
     assert warm(cone) >= 0.0
+
+
+def test_the_program_prints_and_writes_everything_before_it_exits(pile: Path,
+                                                                 tmp_path: Path) -> None:
+    """``grainflow`` ends without tearing the interpreter down (:func:`grainflow.cli.entry`):
+    its status, its output through a pipe and its result are those of an ordinary exit."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "pile.nc"
+    done = subprocess.run([sys.executable, "-m", "grainflow.cli", "run", str(pile), "-q",
+                           "-o", str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("discrete: ") and lines[-1] == f"  wrote {out}"
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["time"] == 5 and ds.attrs["status"] == "completed"
+    bad = subprocess.run([sys.executable, "-m", "grainflow.cli", "run", str(tmp_path / "no.toml")],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert len(bad.stderr.splitlines()) == 1 and "no.toml" in bad.stderr
+
+
+def test_the_program_exits_as_usual_while_a_thread_runs_or_with_a_message(monkeypatch) -> None:
+    import threading
+
+    import grainflow.cli as cli
+
+    def message() -> None:
+        raise SystemExit("a message")
+
+    monkeypatch.setattr(cli, "main", message)
+    with pytest.raises(SystemExit) as caught:
+        cli.entry()
+    assert caught.value.code == "a message"
+
+    release = threading.Event()
+    worker = threading.Thread(target=release.wait)
+    monkeypatch.setattr(cli, "main", lambda: worker.start())
+    try:
+        with pytest.raises(SystemExit) as caught:
+            cli.entry()
+        assert caught.value.code == 0
+    finally:
+        release.set()
+        worker.join()

@@ -9,7 +9,11 @@ the commands so that ``grainflow --help`` is fast. Notices (a large grid, a long
 
 from __future__ import annotations
 
+import atexit
+import os
 import signal
+import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +49,7 @@ from grainflow.cli.common import (
 from grainflow.cli.exporting import export
 from grainflow.cli.studies import convergence, study
 
-__all__ = ["load_scenario", "main"]
+__all__ = ["entry", "load_scenario", "main"]
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -404,3 +408,35 @@ def compile_(every: bool) -> None:
 main.add_command(convergence)
 main.add_command(study)
 main.add_command(export)
+
+
+def entry() -> None:
+    """The ``grainflow`` program (and ``python -m grainflow.cli``): :func:`main`, then an exit
+    that does not tear the interpreter down.
+
+    When a command has finished, its files are written and closed; what is left of the process
+    is numba's, xarray's and dask's modules, which the interpreter would take apart one object
+    at a time: about 0.5 s on a slow 2-core machine, a quarter of a short run
+    (docs/performance.md). So the exit handlers run (``atexit``, which closes logging, the
+    ``weakref.finalize`` objects and temporary folders), the output streams are flushed, and
+    the process ends with the command's status. The ordinary exit is taken when a thread that
+    the interpreter would wait for is still running, and for a status that is a message.
+    """
+    try:
+        main()
+        code: Any = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is None:
+        code = 0
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if not isinstance(code, int) or others:
+        raise SystemExit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (grainflow run ... | head), a closed stream
+            pass
+    os._exit(code)

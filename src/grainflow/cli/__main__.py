@@ -1,5 +1,5 @@
 """``python -m grainflow.cli``: the command line."""
 
-from grainflow.cli import main
+from grainflow.cli import entry
 
-main()
+entry()
