@@ -298,9 +298,12 @@ def step_conservative(u, v, f, kinds, opn, dt, dx, alpha, beta, gamma, bound, u_
 
 
 _CHECK = '''
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _node(u, u_new, v_new, kinds, opn, k, i, slope_bound, max_bound, tol, enforce, dx):
-    """Code and value of the first property node (k, i) breaks (OK if none)."""
+    """Code and value of the first property node (k, i) breaks (OK if none). Called on the
+    slow path only (a row that breaks a property, and the node found there), so it is a
+    function of its own: inlined, numba compiled it twice into the check, 4-5 s more for 16
+    directions (docs/performance.md, "The first run")."""
     un = u_new[k, i]
     vn = v_new[k, i]
     if vn < 0.0 and vn >= -tol:
