@@ -11,8 +11,11 @@ Run from the repository root (py-pde, for the ``hk`` section, comes with
 
 Sections:
 
-``startup``  ``grainflow --help``, and a first and a second ``grainflow run pile`` with a fresh
-             numba cache (the first compiles, the second must load the compiled kernels).
+``startup``  ``grainflow --help``; with an empty kernel cache, a first ``grainflow run cone``
+             (it compiles the kernels of the 16-direction conservative variant) and
+             ``grainflow run pile``; a second ``grainflow run pile`` (it loads them). With
+             ``--fresh-install``, in a new virtual environment where this checkout is
+             installed as a user installs it (``pip install .``), else in this one.
 ``1d``       the 1-D discrete kernels with the stepper's check, the NumPy reference of the same
              step, the whole stepper, and the stepper's overhead per step.
 ``steps``    the adaptive stepper's step count against the largest stable fixed step, under
@@ -268,25 +271,53 @@ class KernelCase:
 # --- section: startup ------------------------------------------------------------------------
 
 
+def _fresh_install(folder: Path) -> list[str]:
+    """``grainflow`` of a new virtual environment in ``folder`` with this checkout installed as
+    a user installs it (``pip install .``: no test or benchmark extras, so none of the optional
+    libraries that numba and xarray import when they are there, such as scipy and pint)."""
+    venv = folder / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    root = Path(__file__).resolve().parent.parent
+    subprocess.run([str(venv / "bin" / "pip"), "install", "-q", str(root)], check=True,
+                   capture_output=True)
+    return [str(venv / "bin" / "grainflow")]
+
+
+def _extras_here() -> str:
+    """The optional libraries in this environment that a run of grainflow imports."""
+    import importlib.util
+
+    found = [m for m in ("scipy", "pint") if importlib.util.find_spec(m) is not None]
+    return f" ({', '.join(found)} installed here: a plain install lacks them)" if found else ""
+
+
 def section_startup(args: argparse.Namespace) -> list[Row]:
     rows: list[Row] = []
-    cmd = grainflow_command()
-    best = math.inf
-    for _ in range(max(args.repeats, 3)):
-        t = time.perf_counter()
-        subprocess.run([*cmd, "--help"], capture_output=True, check=True)
-        best = min(best, time.perf_counter() - t)
-    rows.append(row("startup", "grainflow --help", "-", seconds=best,
-                    note="target < 0.5 s: " + ("met" if best < 0.5 else "MISSED")))
     with tempfile.TemporaryDirectory(prefix="grainflow-bench-") as tmp:
+        if args.fresh_install:
+            cmd, where = _fresh_install(Path(tmp)), "a fresh install"
+        else:
+            cmd, where = grainflow_command(), "this environment" + _extras_here()
+        best = math.inf
+        for _ in range(max(args.repeats, 3)):
+            t = time.perf_counter()
+            subprocess.run([*cmd, "--help"], capture_output=True, check=True)
+            best = min(best, time.perf_counter() - t)
+        rows.append(row("startup", "grainflow --help", "-", seconds=best,
+                        note=f"{where}; target < 0.3 s: " + ("met" if best < 0.3 else "MISSED")))
         env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba-cache")}
-        out = Path(tmp) / "pile.nc"
-        run = [*cmd, "run", "pile", "-q", "-o", str(out)]
-        t = time.perf_counter()
-        subprocess.run(run, capture_output=True, check=True, env=env)
-        first = time.perf_counter() - t
-        rows.append(row("startup", "grainflow run pile, empty cache", "200", seconds=first,
-                        note="compiles the kernels once per machine"))
+        env.pop("GRAINFLOW_CACHE_DIR", None)
+        for name, grid, target in (("cone", "100^2", 20.0), ("pile", "200", None)):
+            out = Path(tmp) / f"{name}.nc"
+            run = [*cmd, "run", name, "-q", "-o", str(out)]
+            t = time.perf_counter()
+            subprocess.run(run, capture_output=True, check=True, env=env)
+            first = time.perf_counter() - t
+            note = "compiles its kernels once per machine"
+            if target is not None:
+                note += f"; target < {target:g} s: " + ("met" if first < target else "MISSED")
+            rows.append(row("startup", f"grainflow run {name}, empty cache", grid, seconds=first,
+                            note=note))
         second = math.inf
         for _ in range(max(args.repeats, 3)):
             t = time.perf_counter()
@@ -1145,6 +1176,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="also write the rows to this JSON file")
     parser.add_argument("--whole-n", type=int, default=None,
                         help="intervals per side of the whole section's 2-D runs (1024)")
+    parser.add_argument("--fresh-install", action="store_true",
+                        help="time the startup section in a new venv with 'pip install .'")
     parser.add_argument("--readme", action="store_true",
                         help="also print the rows as the README's Markdown table")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
