@@ -318,7 +318,7 @@ def section_startup(args: argparse.Namespace) -> list[Row]:
                 note += f"; target < {target:g} s: " + ("met" if first < target else "MISSED")
             rows.append(row("startup", f"grainflow run {name}, empty cache", grid, seconds=first,
                             note=note))
-        second = math.inf
+        second = math.inf  # run: pile's command, the loop's last
         for _ in range(max(args.repeats, 3)):
             t = time.perf_counter()
             subprocess.run([*run, "--overwrite"], capture_output=True, check=True, env=env)
