@@ -243,6 +243,43 @@ def test_a_table_without_walls_skips_the_kinds_to_the_same_result(rng) -> None:
         assert np.array_equal(u1, u2) and np.array_equal(v1, v2) and o1 == o2
 
 
+def test_the_share_masks_near_rolling_matter_are_those_of_each_node(rng) -> None:
+    """The step's share masks, worked out over stretches of rows with and without walls, are
+    the masks of :func:`share_masks` node by node wherever the transport reads them (within
+    two rows and columns of rolling matter), on tables with walls, holes and tied heights."""
+    from grainflow.kernels import discrete2d
+    from grainflow.kernels.constants import TIE_RTOL
+
+    for trial in range(12):
+        grid = random_grid(rng, nx=int(rng.integers(3, 40)), ny=int(rng.integers(2, 30)))
+        kinds = np.ascontiguousarray(grid.kinds)
+        u, v, _ = random_state(rng, grid, 1.0)
+        if trial % 3 == 0:  # rolling matter on a few nodes only: short stretches
+            v = np.where(rng.random(v.shape) < 0.05, v, 0.0)
+        active = np.flatnonzero(kinds == ACTIVE)
+        if trial % 2:  # heights off the table and on walls too: those nodes send nothing
+            u = np.where(kinds == ACTIVE, u, rng.uniform(0.0, 3.0 * grid.dx, u.shape))
+        if not v.any() and active.size:
+            v.flat[rng.choice(active)] = 0.01
+        eps = TIE_RTOL * grid.dx
+        span = np.zeros((u.shape[0], 6), np.int64)
+        u_new, vs = np.empty_like(u), np.empty_like(u)
+        walls = bool(grid.wall_mask.any())
+        discrete2d.deposit(u, v, kinds, 0.01, grid.dx, 1.0, 1.0, eps, u_new, vs, span, walls)
+        node_by_node = np.zeros(u.shape, np.uint8)
+        discrete2d.share_masks(u_new, kinds, eps, node_by_node, walls)
+        near = np.full(u.shape, 255, np.uint8)
+        discrete2d._masks_near(u_new, kinds, eps, near, span, walls)
+        reached = np.zeros(u.shape, bool)
+        for k in range(u.shape[0]):
+            lo, hi = discrete2d.reach(span, k, 2, 2, u.shape[1])
+            reached[k, lo:hi + 1] = True
+        assert reached.any() or not active.size
+        np.testing.assert_array_equal(near[reached], node_by_node[reached],
+                                      err_msg=f"trial {trial}")
+        assert (near[~reached] == 255).all()  # nothing written away from rolling matter
+
+
 @pytest.mark.parametrize("count", [8, 16])
 @pytest.mark.parametrize("cls", [PaperDiscrete, ConservativeDiscrete])
 @settings(max_examples=15, deadline=None)

@@ -104,6 +104,29 @@ def shares(
     return sw * share, se * share, ss * share, sn * share
 
 
+@njit(cache=True, inline="always")
+def _deposit_row(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, dt: float,
+                 dx: float, alpha: float, gamma: float, eps: float, u_new: np.ndarray,
+                 vs: np.ndarray, walls: bool) -> tuple[int, int]:
+    """:func:`deposit` at the inner nodes of inner row ``k``: every node worked out, then what
+    it does kept (nothing to deposit where still: ``u + du = u``, ``v* = 0``, but for a zero's
+    sign); the first and last node where ``v != 0`` (``nx, -1``: none). Inlined into the
+    parallel loop's body, where the compiler knows that the arrays do not overlap, and called
+    with ``walls`` a constant, so that a row compiles to vector instructions."""
+    nx = u.shape[1]
+    lo = nx
+    hi = -1
+    for i in range(1, nx - 1):
+        du, still = deposited(u, v, kinds, k, i, dt, dx, alpha, gamma, eps, walls)
+        c = u[k, i]
+        vi = v[k, i]
+        u_new[k, i] = c if still else c + du
+        vs[k, i] = 0.0 if still else vi - du
+        lo = min(lo, nx if vi == 0.0 else i)
+        hi = max(hi, -1 if vi == 0.0 else i)
+    return lo, hi
+
+
 @njit(cache=True, parallel=True)
 def deposit(
     u: np.ndarray,
@@ -135,15 +158,12 @@ def deposit(
         hi = -1
         step = 1  # the border rows: every node a sink or a wall
         if 0 < k < ny - 1:
-            for i in range(1, nx - 1):  # every node worked out, then what it does kept
-                # nothing to deposit where still: u + du = u, v* = 0 (but for a zero's sign)
-                du, still = deposited(u, v, kinds, k, i, dt, dx, alpha, gamma, eps, walls)
-                c = u[k, i]
-                vi = v[k, i]
-                u_new[k, i] = c if still else c + du
-                vs[k, i] = 0.0 if still else vi - du
-                lo = min(lo, nx if vi == 0.0 else i)
-                hi = max(hi, -1 if vi == 0.0 else i)
+            # ``walls`` a constant in each call: no branch left in the row
+            if walls:
+                lo, hi = _deposit_row(u, v, kinds, k, dt, dx, alpha, gamma, eps, u_new, vs, True)
+            else:
+                lo, hi = _deposit_row(u, v, kinds, k, dt, dx, alpha, gamma, eps, u_new, vs,
+                                      False)
             step = max(nx - 1, 1)  # the first and the last node: sinks or walls
         for i in range(0, nx, step):
             u_new[k, i] = u[k, i]
@@ -202,16 +222,65 @@ def reach(span: np.ndarray, k: int, rows: int, pad: int, nx: int) -> tuple[int, 
     return max(lo - pad, 0), min(hi + pad, nx - 1)
 
 
+@njit(cache=True, inline="always")
+def _bits(um: np.ndarray, uc: np.ndarray, up: np.ndarray, km: np.ndarray, kc: np.ndarray,
+          kp: np.ndarray, j: int, eps: float, walls: bool) -> np.uint8:
+    """:func:`_mask` of the ``j``-th node of a stretch of a row, read through views of the
+    rows about it (``uc``, ``kc`` start a node before the stretch, ``um``, ``up``, ``km``,
+    ``kp`` at it), with no branch: every index is ``j`` plus a constant of at least 0."""
+    c = uc[j + 1]
+    dw = c - uc[j]
+    de = c - uc[j + 2]
+    ds = c - um[j]
+    dn = c - up[j]
+    if walls:
+        dw = dw if kc[j] != WALL else _NEG
+        de = de if kc[j + 2] != WALL else _NEG
+        ds = ds if km[j] != WALL else _NEG
+        dn = dn if kp[j] != WALL else _NEG
+    top = max(max(dw, de), max(ds, dn))
+    cut = top - eps
+    m = ((1 if (dw > eps) & (dw >= cut) else 0) | (2 if (de > eps) & (de >= cut) else 0)
+         | (4 if (ds > eps) & (ds >= cut) else 0) | (8 if (dn > eps) & (dn >= cut) else 0))
+    return np.uint8(m if kc[j + 1] == ACTIVE else 0)
+
+
 @njit(cache=True, parallel=True)
 def _masks_near(u_new: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray,
                 span: np.ndarray, walls: bool) -> None:
     """:func:`share_masks` of the new layer where the transport needs them: within two rows
-    and columns of a node where ``v != 0`` (elsewhere they multiply ``v* = 0``)."""
+    and columns of a node where ``v != 0`` (elsewhere they multiply ``v* = 0``).
+
+    The inner nodes of a row are one stretch read through views, once with ``walls`` and once
+    without as a constant, so that the compiler works on several nodes at once; the nodes on
+    the table's border are never active and get no bits."""
     ny, nx = u_new.shape
     for k in prange(ny):
         lo, hi = reach(span, k, 2, 2, nx)
-        for i in range(lo, hi + 1):
-            mask[k, i] = _mask(u_new, kinds, k, i, eps, walls)
+        if k == 0 or k == ny - 1:
+            for i in range(lo, hi + 1):
+                mask[k, i] = 0
+            continue
+        a = max(lo, 1)
+        b = min(hi, nx - 2)
+        if a <= b:
+            um = u_new[k - 1, a:b + 1]
+            uc = u_new[k, a - 1:b + 2]
+            up = u_new[k + 1, a:b + 1]
+            km = kinds[k - 1, a:b + 1]
+            kc = kinds[k, a - 1:b + 2]
+            kp = kinds[k + 1, a:b + 1]
+            out = mask[k, a:b + 1]
+            if walls:
+                for j in range(b - a + 1):
+                    out[j] = _bits(um, uc, up, km, kc, kp, j, eps, True)
+            else:
+                for j in range(b - a + 1):
+                    out[j] = _bits(um, uc, up, km, kc, kp, j, eps, False)
+        if lo == 0:
+            mask[k, 0] = 0
+        if hi == nx - 1 and nx > 1:
+            mask[k, nx - 1] = 0
 
 
 #: ``1/m`` for a mask of ``m`` bits (the share of each of ``m`` steepest directions).

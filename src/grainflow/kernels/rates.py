@@ -64,6 +64,22 @@ def rate_paper_1d(
     return top
 
 
+@njit(cache=True, inline="always")
+def _estimates_row(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, k: int, dt: float,
+                   dx: float, alpha: float, gamma: float, eps: float, ua: np.ndarray,
+                   ub: np.ndarray, walls: bool) -> None:
+    """:func:`estimates_2d` at the inner nodes of inner row ``k``, every node worked out, then
+    what it does kept: nothing to deposit where still, ``u + du = u`` (but for the sign of a
+    zero, which no rise or drop of the rate can tell). Inlined into the parallel loop's body
+    with ``walls`` a constant, so that a row compiles to vector instructions."""
+    for i in range(1, u.shape[1] - 1):
+        du_a, still = deposited(u, v, kinds, k, i, 0.0, dx, alpha, gamma, eps, walls)
+        du_b, _ = deposited(u, v, kinds, k, i, dt, dx, alpha, gamma, eps, walls)
+        c = u[k, i]
+        ua[k, i] = c if still else c + du_a
+        ub[k, i] = c if still else c + du_b
+
+
 @njit(cache=True, parallel=True)
 def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx: float,
                  alpha: float, gamma: float, eps: float, ua: np.ndarray, ub: np.ndarray,
@@ -76,14 +92,10 @@ def estimates_2d(u: np.ndarray, v: np.ndarray, kinds: np.ndarray, dt: float, dx:
     for k in prange(ny):
         step = 1  # the border rows: every node a sink or a wall
         if 0 < k < ny - 1:
-            for i in range(1, nx - 1):  # every node worked out, then what it does kept
-                # nothing to deposit where still: u + du = u (but for the sign of a zero,
-                # which no rise or drop of the rate can tell)
-                du_a, still = deposited(u, v, kinds, k, i, 0.0, dx, alpha, gamma, eps, walls)
-                du_b, _ = deposited(u, v, kinds, k, i, dt, dx, alpha, gamma, eps, walls)
-                c = u[k, i]
-                ua[k, i] = c if still else c + du_a
-                ub[k, i] = c if still else c + du_b
+            if walls:  # a constant in each call: no branch left in the row
+                _estimates_row(u, v, kinds, k, dt, dx, alpha, gamma, eps, ua, ub, True)
+            else:
+                _estimates_row(u, v, kinds, k, dt, dx, alpha, gamma, eps, ua, ub, False)
             step = max(nx - 1, 1)  # the first and the last node: sinks or walls
         for i in range(0, nx, step):
             ua[k, i] = u[k, i]
