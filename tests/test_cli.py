@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 import xarray as xr
@@ -250,6 +251,30 @@ def test_the_second_process_of_a_warm_up_compiles_the_check() -> None:
     done = subprocess.run([sys.executable, "-m", "grainflow.warmup", "discrete", "2", "fixed",
                            "16"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_second_process_compiles_the_check_then_the_frame_kernels(monkeypatch) -> None:
+    """The warm-up's tiny run saves its one frame after its steps (the loop of the steps is
+    compiled first), and the second process, which compiles the check, then makes the frame's
+    diagnostics on the same grid with the same types of layers as a run."""
+    import numpy as np
+
+    from grainflow import diagnostics, warmup
+
+    assert warmup.tiny("discrete-conservative", 2, "none", 16).run.save_times == (1.0,)
+    seen: list[tuple[Any, np.ndarray, np.ndarray]] = []
+    real = diagnostics.frame_diagnostics
+
+    def spy(grid: Any, u: np.ndarray, v: np.ndarray) -> dict[str, float]:
+        seen.append((grid, u, v))
+        return real(grid, u, v)
+
+    monkeypatch.setattr(diagnostics, "frame_diagnostics", spy)
+    warmup.compile_check("discrete-conservative", 2, "fixed", 16)
+    assert len(seen) == 1
+    grid, u, v = seen[0]
+    assert grid.shape == (9, 9)
+    assert u.dtype == v.dtype == np.float64 and u.flags.c_contiguous and v.ndim == 2
 
 
 def test_warm_up_runs_the_scenarios_model_on_a_tiny_table() -> None:

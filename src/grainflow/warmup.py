@@ -7,11 +7,13 @@ kernels a run of it needs are compiled (or loaded) before the run starts; :func:
 it for every model, which is what ``grainflow compile`` runs.
 
 On a 2-D table, with a second core, a warm-up still running after :data:`BESIDE_AFTER` seconds
-(it is compiling, not loading) starts a second process that compiles the check of the steps
-(:func:`compile_check`) while this one compiles the step: the check is a third of the
-compile time of the 16-direction ``cone`` (22.9 s in one process, 15.5 s with the second;
-docs/performance.md). The run then loads the check from the cache; if it gets there first it
-compiles the check itself, and the second process is stopped when the warm-up ends.
+(it is compiling, not loading) starts a second process that compiles the check of the steps and
+then the kernels of a frame's diagnostics (:func:`compile_check`) while this one compiles the
+step: the check is a third of the compile time of the 16-direction ``cone`` (22.9 s in one
+process, 15.5 s with the second; docs/performance.md). The tiny run saves no frame before its
+steps, so that the step is compiled first and the frame's kernels last. The run then loads what
+the second process compiled from the cache; if it gets there first it compiles it itself, and
+the second process is stopped when the warm-up ends.
 """
 
 from __future__ import annotations
@@ -34,7 +36,9 @@ BESIDE_AFTER = 2.0
 
 def tiny(model: str, ndim: int, source: str = "none", directions: int | None = None) -> Any:
     """A scenario of two steps on a tiny table that calls the kernels a run of ``model`` on a
-    ``ndim``-D table calls; ``source`` is ``"none"``, ``"fixed"`` or ``"timed"``."""
+    ``ndim``-D table calls; ``source`` is ``"none"``, ``"fixed"`` or ``"timed"``. Its one frame
+    is saved after the steps (at the end of the run), so that the loop of the steps is the
+    first kernel compiled."""
     from grainflow.scenarios import Scenario
 
     f = {"none": "0", "fixed": "0.5*(x > 0.3)*(x < 0.7)",
@@ -50,7 +54,7 @@ def tiny(model: str, ndim: int, source: str = "none", directions: int | None = N
     return Scenario.from_dict({
         "model": spec, "grid": grid,
         "initial": {"u": "0", "v": v}, "source": {"f": f},
-        "run": {"t_end": 1.0, "save_at": [0.0, 1.0], "max_steps": 2},
+        "run": {"t_end": 1.0, "save_at": [1.0], "max_steps": 2},
     }, name="warm-up")
 
 
@@ -63,10 +67,13 @@ def _source_kind(scenario: Any) -> str:
 
 def compile_check(model: str, ndim: int, source: str = "none",
                   directions: int | None = None) -> None:
-    """Compile (or load) the check of the steps of :func:`tiny`'s scenario, and nothing else:
-    the same kernel, with the same argument types, as a run of it calls."""
+    """Compile (or load) the check of the steps of :func:`tiny`'s scenario, then the kernels of
+    a frame's diagnostics, and nothing else: the same kernels, with the same argument types, as
+    a run of it calls; the first run needs the check inside the loop of its steps, and the
+    frame's kernels after it."""
     import numpy as np
 
+    from grainflow.diagnostics import frame_diagnostics
     from grainflow.run.simulation import prepare
     from grainflow.run.stepping import step_check
 
@@ -76,6 +83,7 @@ def compile_check(model: str, ndim: int, source: str = "none",
     u, v = state.u, state.v
     check.check(u, v, u.copy(), v.copy(), scenario.grid.dx, scenario.params.alpha,
                 state.max_bound, check.tol, check.enforce, np.zeros(8))
+    frame_diagnostics(scenario.grid, u, v)
 
 
 @contextmanager
