@@ -244,9 +244,10 @@ def test_a_table_without_walls_skips_the_kinds_to_the_same_result(rng) -> None:
 
 
 def test_the_share_masks_near_rolling_matter_are_those_of_each_node(rng) -> None:
-    """The step's share masks, worked out over stretches of rows with and without walls, are
-    the masks of :func:`share_masks` node by node wherever the transport reads them (within
-    two rows and columns of rolling matter), on tables with walls, holes and tied heights."""
+    """The step's share masks, worked out over stretches of rows with and without walls, have
+    the bits of the directions that the splitting coefficients of each node (``shares``, node
+    by node) send to, wherever the transport reads them (within two rows and columns of
+    rolling matter), on tables with walls, holes and tied heights."""
     from grainflow.kernels import discrete2d
     from grainflow.kernels.constants import TIE_RTOL
 
@@ -267,7 +268,10 @@ def test_the_share_masks_near_rolling_matter_are_those_of_each_node(rng) -> None
         walls = bool(grid.wall_mask.any())
         discrete2d.deposit(u, v, kinds, 0.01, grid.dx, 1.0, 1.0, eps, u_new, vs, span, walls)
         node_by_node = np.zeros(u.shape, np.uint8)
-        discrete2d.share_masks(u_new, kinds, eps, node_by_node, walls)
+        for k in range(1, u.shape[0] - 1):
+            for i in range(1, u.shape[1] - 1):
+                r = discrete2d.shares(u_new, kinds, k, i, eps, walls)
+                node_by_node[k, i] = sum(1 << d for d in range(4) if r[d] > 0.0)
         near = np.full(u.shape, 255, np.uint8)
         discrete2d._masks_near(u_new, kinds, eps, near, span, walls)
         reached = np.zeros(u.shape, bool)

@@ -29,7 +29,6 @@ from grainflow.kernels.constants import ACTIVE, SINK, TIE_RTOL, WALL
 __all__ = [
     "deposit",
     "field_max",
-    "share_masks",
     "shares",
     "step_paper",
     "step_paper_checked",
@@ -176,39 +175,6 @@ def deposit(
 
 
 @njit(cache=True, inline="always")
-def _mask(u: np.ndarray, kinds: np.ndarray, k: int, i: int, eps: float, walls: bool) -> int:
-    """The bits of the steepest lower directions of node ``(k, i)`` (see :func:`share_masks`)."""
-    if kinds[k, i] != ACTIVE:
-        return 0
-    dw, de, ds, dn = _drops(u, kinds, k, i, walls)
-    top = max(max(dw, de), max(ds, dn))
-    if top <= eps:
-        return 0
-    cut = top - eps
-    m = 0
-    if dw > eps and dw >= cut:
-        m |= 1
-    if de > eps and de >= cut:
-        m |= 2
-    if ds > eps and ds >= cut:
-        m |= 4
-    if dn > eps and dn >= cut:
-        m |= 8
-    return m
-
-
-@njit(cache=True, parallel=True)
-def share_masks(u: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray,
-                walls: bool) -> None:
-    """The splitting coefficients of every node as bits: W = 1, E = 2, S = 4, N = 8 for its
-    steepest lower directions (those :func:`shares` gives ``1/m``), 0 with none."""
-    ny, nx = u.shape
-    for k in prange(ny):
-        for i in range(nx):
-            mask[k, i] = _mask(u, kinds, k, i, eps, walls)
-
-
-@njit(cache=True, inline="always")
 def reach(span: np.ndarray, k: int, rows: int, pad: int, nx: int) -> tuple[int, int]:
     """The nodes of row ``k`` within ``rows`` rows and ``pad`` columns of one where ``v != 0``
     (by the rows' spans of :func:`deposit`): ``(lo, hi)``, empty if ``lo > hi``."""
@@ -225,9 +191,11 @@ def reach(span: np.ndarray, k: int, rows: int, pad: int, nx: int) -> tuple[int, 
 @njit(cache=True, inline="always")
 def _bits(um: np.ndarray, uc: np.ndarray, up: np.ndarray, km: np.ndarray, kc: np.ndarray,
           kp: np.ndarray, j: int, eps: float, walls: bool) -> np.uint8:
-    """:func:`_mask` of the ``j``-th node of a stretch of a row, read through views of the
-    rows about it (``uc``, ``kc`` start a node before the stretch, ``um``, ``up``, ``km``,
-    ``kp`` at it), with no branch: every index is ``j`` plus a constant of at least 0."""
+    """The splitting coefficients of the ``j``-th node of a stretch of a row as bits: W = 1,
+    E = 2, S = 4, N = 8 for its steepest lower directions (those :func:`shares` gives
+    ``1/m``), 0 with none or where the node is not active. Read through views of the rows
+    about it (``uc``, ``kc`` start a node before the stretch, ``um``, ``up``, ``km``, ``kp`` at
+    it), with no branch: every index is ``j`` plus a constant of at least 0."""
     c = uc[j + 1]
     dw = c - uc[j]
     de = c - uc[j + 2]
@@ -248,8 +216,9 @@ def _bits(um: np.ndarray, uc: np.ndarray, up: np.ndarray, km: np.ndarray, kc: np
 @njit(cache=True, parallel=True)
 def _masks_near(u_new: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarray,
                 span: np.ndarray, walls: bool) -> None:
-    """:func:`share_masks` of the new layer where the transport needs them: within two rows
-    and columns of a node where ``v != 0`` (elsewhere they multiply ``v* = 0``).
+    """The splitting coefficients of the new layer as bits (:func:`_bits`) where the transport
+    needs them: within two rows and columns of a node where ``v != 0`` (elsewhere they multiply
+    ``v* = 0``).
 
     The inner nodes of a row are one stretch read through views, once with ``walls`` and once
     without as a constant, so that the compiler works on several nodes at once; the nodes on
@@ -392,7 +361,7 @@ def step_paper(
     The source adds ``dt*f``. Returns the outflow: what each node next to sinks loses by (8.2)
     (all of ``v*`` at a peak, else ``dt*beta*sum(r_nb*rise)*v*/dx**2``), times its share
     toward the sinks, times the cell area. ``mask`` (``uint8``) is scratch for the splitting
-    coefficients of the new standing layer (:func:`share_masks`, where they are needed),
+    coefficients of the new standing layer (:func:`_masks_near`, where they are needed),
     ``span`` (``int64``, ``(ny, 2)``) for the rows' spans of rolling matter; ``walls``: whether
     the table has any.
     """
