@@ -248,7 +248,7 @@ def _masks_near(u_new: np.ndarray, kinds: np.ndarray, eps: float, mask: np.ndarr
                     out[j] = _bits(um, uc, up, km, kc, kp, j, eps, False)
         if lo == 0:
             mask[k, 0] = 0
-        if hi == nx - 1 and nx > 1:
+        if hi == nx - 1:
             mask[k, nx - 1] = 0
 
 
